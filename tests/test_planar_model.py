@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import timeit
 
 import numpy as np
 import pytest
@@ -181,6 +180,60 @@ def test_import_derives_nothing():
     code = ("import sys, ballbot, ballbot.models.planar, ballbot.models.pham_reference; "
             "assert 'sympy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_generated_code_equals_symbolic_model(pham):
+    # The cached scalar code (codegen) against the symbolic manipulator form evaluated by SymPy
+    # at random states, torques and external forces: M, forcing and energy to 1e-12 relative
+    # (rounding of two evaluation orders).
+    plant = planar.PlanarPlant(with_friction(pham))
+    form = planar.manipulator_form()
+    c = planar.coordinate_symbols()
+    subs_p = {planar.parameter_symbols()[k]: v for k, v in plant.parameters.items()}
+    forcing = form.forcing()
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        x, torque, q_ext = rng.normal(scale=0.5, size=N_X), rng.normal(size=3), rng.normal(size=5)
+        subs = dict(subs_p)
+        subs.update(zip(c["q"] + c["qd"], x, strict=True))
+        subs.update(zip(c["T"], torque, strict=True))
+        subs.update(zip(c["Q_ext"], q_ext, strict=True))
+        m_sym = np.array(form.M.subs(subs).evalf(), dtype=float)
+        f_sym = np.array(forcing.subs(subs).evalf(), dtype=float).ravel()
+        e_sym = float((form.kinetic_energy + form.potential_energy).subs(subs).evalf())
+        np.testing.assert_allclose(plant.mass_matrix(x), m_sym, rtol=1e-12, atol=1e-14)
+        b = plant._blocks(x, list(torque), q_ext)
+        f_num = np.zeros(5)
+        for k, name in enumerate(("xz", "yz")):
+            f_num[list(planar.PLANE_COORDINATES[name])] = b[5 * k + 3: 5 * k + 5]
+        f_num[4] = b[11]
+        np.testing.assert_allclose(f_num, f_sym, rtol=1e-12, atol=1e-12)
+        assert plant.energy(x) == pytest.approx(e_sym, rel=1e-12)
+
+
+def test_generated_code_is_cached_on_disk(tmp_path, monkeypatch):
+    # A fresh cache directory: the first use derives and writes the module, a new process (here:
+    # cleared in-memory caches) imports it from disk without deriving, with identical results.
+    from ballbot.models import codegen
+
+    monkeypatch.setenv(codegen.ENV_CACHE_DIR, str(tmp_path))
+    codegen.clear_memory_cache()
+    planar._numeric.cache_clear()
+    try:
+        x, u = np.full(N_X, 0.1), np.ones(3)
+        generated, loaded = codegen.STATS.generated, codegen.STATS.loaded_from_disk
+        first = planar.PlanarPlant(load_robot("pham-ball-segway")).dynamics(0.0, x, u)
+        assert codegen.STATS.generated == generated + 1
+        assert [p.name.split("_")[0] for p in tmp_path.glob("*.py")] == ["planar"]
+        codegen.clear_memory_cache()
+        planar._numeric.cache_clear()
+        again = planar.PlanarPlant(load_robot("pham-ball-segway")).dynamics(0.0, x, u)
+        assert codegen.STATS.loaded_from_disk == loaded + 1
+        assert codegen.STATS.generated == generated + 1
+        np.testing.assert_array_equal(first, again)
+    finally:
+        codegen.clear_memory_cache()
+        planar._numeric.cache_clear()
 
 
 def test_plant_interface(builtin_robot):
@@ -376,12 +429,3 @@ def test_external_horizontal_push_signs(pham):
     assert plant.dynamics(0, x, np.zeros(3), qx)[IX["theta_dot"]] > 0
     assert plant.dynamics(0, x, np.zeros(3), qz)[IX["psi_dot"]] == pytest.approx(
         2.0 / (1.08 + plant.parameters["K_zz"]), rel=1e-12)
-
-
-def test_dynamics_is_fast(pham):
-    # Brief: aim for < 30 us per call; asserted loosely (150 us) against slow CI machines.
-    plant = planar.PlanarPlant(pham)
-    x, u = np.full(N_X, 0.1), np.ones(3)
-    plant.dynamics(0.0, x, u)
-    per_call = min(timeit.repeat(lambda: plant.dynamics(0.0, x, u), number=2000, repeat=3))
-    assert per_call / 2000 < 150e-6

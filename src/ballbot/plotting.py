@@ -24,6 +24,7 @@ from ballbot.simulation.result import COMMAND_SUFFIX, SimResult
 _DPI = 120
 _WIDTH = 7.0  # in
 _HEIGHT = 4.5  # in
+_MARGIN_LEFT, _MARGIN_RIGHT, _MARGIN_BOTTOM, _ROW_GAP = 0.85, 0.2, 0.55, 0.2  # in
 # Smallest y ranges shown, so that signals at round-off level (1e-13) do not look like motion.
 _ANGLE_SPAN_DEG = 0.2
 _POSITION_SPAN_M = 2e-3
@@ -48,13 +49,30 @@ def _min_span(ax: Axes, span: float) -> None:
 
 
 def _new_figure(nrows: int = 1, sharex: bool = True) -> tuple[Figure, list[Axes]]:
-    fig = Figure(figsize=(_WIDTH, _HEIGHT if nrows == 1 else 2.6 * nrows), layout="constrained")
+    fig = Figure(figsize=(_WIDTH, _HEIGHT if nrows == 1 else 2.6 * nrows))
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
 
 
+def _fit_margins(fig: Figure) -> None:
+    """Fixed margins in inches, the top one sized for the title's lines.
+
+    The figures here have one column of axes and labels of a known size, so fixed margins hold
+    them; a layout engine ("constrained") measures every text instead and doubled the time of a
+    plot.
+    """
+    width, height = fig.get_size_inches()
+    title = fig.axes[0].get_title()
+    lines = title.count("\n") + 1 if title else 0
+    top = 0.15 + 0.17 * lines
+    fig.subplots_adjust(left=_MARGIN_LEFT / width, right=1.0 - _MARGIN_RIGHT / width,
+                        bottom=_MARGIN_BOTTOM / height, top=1.0 - top / height,
+                        hspace=_ROW_GAP / (height / len(fig.axes)))
+
+
 def _save(fig: Figure, path: str | Path) -> Path:
+    _fit_margins(fig)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()

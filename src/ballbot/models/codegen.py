@@ -20,6 +20,7 @@ them (e.g. with ``numba.njit``) unchanged.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import json
@@ -108,6 +109,19 @@ def _sympy_version() -> str:
         import sympy
 
         return sympy.__version__
+
+
+@functools.cache
+def source_digest(*paths: Path) -> str:
+    """SHA-256 of the given source files and of this generator.
+
+    Part of a model's cache key, so that editing its derivation (or the printer) invalidates the
+    generated code.
+    """
+    h = hashlib.sha256()
+    for path in (*paths, Path(__file__)):
+        h.update(Path(path).read_bytes())
+    return h.hexdigest()
 
 
 def clear_memory_cache() -> None:

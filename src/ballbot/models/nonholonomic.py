@@ -54,7 +54,6 @@ Numeric code is generated once per structure (number of actuators, constraint se
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -177,16 +176,9 @@ class NonholonomicOptions:
                 "model_version": _MODEL_VERSION,
                 "n_actuators": self.n_actuators,
                 "constraints": self.constraints,
-                "source_sha256": _source_digest(),
+                "source_sha256": codegen.source_digest(Path(__file__)),
             }
         )
-
-
-def _source_digest() -> str:
-    h = hashlib.sha256()
-    for path in (Path(__file__), Path(codegen.__file__)):
-        h.update(path.read_bytes())
-    return h.hexdigest()
 
 
 # --------------------------------------------------------------------------------------------

@@ -58,12 +58,14 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ballbot.drives import wheel_speed_matrix
-from ballbot.models import states
+from ballbot.models import codegen, states
 from ballbot.models.states import Signal
 from ballbot.params import DirectDrive, RobotParams
 
@@ -443,41 +445,68 @@ def manipulator_form() -> ManipulatorForm:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class _NumericFunctions:
-    blocks: Any      # (q, qd, T, Q_ext, p) -> 12 floats: M and forcing of the xz, yz, yaw blocks
-    energy: Any      # (q, qd, p) -> float
-    jac_forcing: Any  # (q, qd, T, Q_ext, p) -> (dF/dx (5, 10), dF/dT (5, 3))
-    jac_inertial: Any  # (q, a, p) -> d(M a)/dq, shape (5, 5)
+_MODEL_VERSION = 1
+"""Version of the planar derivation; bump it when the equations change for the same inputs."""
 
 
-@functools.cache
-def _numeric() -> _NumericFunctions:
-    """Generate the numeric functions once per process (lambdify with common subexpressions)."""
+def numeric_key() -> str:
+    """Cache key of the generated module (:func:`ballbot.models.codegen.cache_key`)."""
+    return codegen.cache_key({"model": "planar", "model_version": _MODEL_VERSION,
+                              "source_sha256": codegen.source_digest(Path(__file__))})
+
+
+def generate_source(key: str) -> str:
+    """Derive the planar model and print its numeric module (scalar code, see ``codegen``).
+
+    Functions, all on flat float sequences (q, qd, T, Q: coordinates, rates, drive torque on the
+    ball, external generalised forces; p: :data:`PARAMETER_NAMES` values):
+
+    * ``blocks(q, qd, T, Q, p)``: per block xz, yz, yaw the upper triangle of M and the forcing
+      (12 values, the order :meth:`PlanarPlant._solve_blocks` reads);
+    * ``energy(q, qd, p)``: (kinetic + potential energy,);
+    * ``jac_forcing(q, qd, T, Q, p)``: dF/dx (5x10) then dF/dT (5x3), row-major;
+    * ``jac_inertial(q, a, p)``: d(M a)/dq (5x5), row-major.
+    """
     import sympy as sp
 
     c = coordinate_symbols()
     p = [parameter_symbols()[n] for n in PARAMETER_NAMES]
     q, qd, qdd, T, qe = (list(c[k]) for k in ("q", "qd", "qdd", "T", "Q_ext"))
+    args = {"q": codegen.Arg("q", q), "qd": codegen.Arg("qd", qd), "T": codegen.Arg("T", T),
+            "Q": codegen.Arg("Q", qe), "a": codegen.Arg("a", qdd), "p": codegen.Arg("p", p)}
     form = manipulator_form()
     forcing = form.forcing()
-    outputs = []
+    blocks = []
     for name in ("xz", "yz", "yaw"):
         idx = PLANE_COORDINATES[name]
-        outputs += [form.M[i, j] for a, i in enumerate(idx) for j in idx[a:]]
-        outputs += [forcing[i] for i in idx]
-    blocks = sp.lambdify([q, qd, T, qe, p], outputs, modules="math", cse=True)
-    energy = sp.lambdify([q, qd, p], form.kinetic_energy + form.potential_energy,
-                         modules="math", cse=True)
+        blocks += [form.M[i, j] for a, i in enumerate(idx) for j in idx[a:]]
+        blocks += [forcing[i] for i in idx]
     x = sp.Matrix(q + qd)
-    jac_forcing = sp.lambdify(
-        [q, qd, T, qe, p], [forcing.jacobian(x), forcing.jacobian(sp.Matrix(T))],
-        modules="numpy", cse=True,
-    )
-    inertial = form.M * sp.Matrix(qdd)
-    jac_inertial = sp.lambdify([q, qdd, p], inertial.jacobian(sp.Matrix(q)), modules="numpy",
-                               cse=True)
-    return _NumericFunctions(blocks, energy, jac_forcing, jac_inertial)
+    jac_forcing = list(forcing.jacobian(x)) + list(forcing.jacobian(sp.Matrix(T)))
+    jac_inertial = list((form.M * sp.Matrix(qdd)).jacobian(sp.Matrix(q)))
+    a = args
+    parts = [
+        codegen.function_source("blocks", [a["q"], a["qd"], a["T"], a["Q"], a["p"]], blocks,
+                                "M (upper triangle) and forcing of the xz, yz and yaw blocks."),
+        codegen.function_source("energy", [a["q"], a["qd"], a["p"]],
+                                [form.kinetic_energy + form.potential_energy],
+                                "(Kinetic + potential energy,)."),
+        codegen.function_source("jac_forcing", [a["q"], a["qd"], a["T"], a["Q"], a["p"]],
+                                jac_forcing, "dF/dx (5x10) then dF/dT (5x3), row-major."),
+        codegen.function_source("jac_inertial", [a["q"], a["a"], a["p"]], jac_inertial,
+                                "d(M a)/dq (5x5), row-major."),
+    ]
+    details = (f"Model: decoupled planar ballbot (xz, yz, yaw).\n"
+               f"Parameters p ({len(p)}): {', '.join(PARAMETER_NAMES)}.")
+    header = codegen.module_header("Numeric code of the planar ballbot model.", key, details)
+    return header + "\n\n".join(parts)
+
+
+@functools.cache
+def _numeric() -> ModuleType:
+    """The generated numeric module, from memory, the disk cache, or derived (SymPy) once."""
+    key = numeric_key()
+    return codegen.load_or_generate("planar", key, lambda: generate_source(key))
 
 
 def actuator_inertia_matrix(robot: RobotParams) -> np.ndarray:
@@ -624,7 +653,7 @@ class PlanarPlant:
         energy 2 m_a g l (one m_a g l cos per tilting plane).
         """
         xs = np.asarray(x, dtype=float).tolist()
-        return float(_numeric().energy(xs[:5], xs[5:], self._p))
+        return float(_numeric().energy(xs[:5], xs[5:], self._p)[0])
 
     def mass_matrix(self, x: np.ndarray) -> np.ndarray:
         """M(q), shape (5, 5) [kg, kg m, kg m^2]."""
@@ -678,9 +707,9 @@ class PlanarPlant:
         q, qd = x0[:5].tolist(), x0[5:].tolist()
         qdd = self.dynamics(0.0, x0, u0)[5:]
         num = _numeric()
-        dfdx, dfdt = num.jac_forcing(q, qd, torque, _ZERO5, self._p)
-        dmdq = np.asarray(num.jac_inertial(q, qdd.tolist(), self._p), dtype=float)
-        dfdx = np.array(dfdx, dtype=float)
+        jac = np.array(num.jac_forcing(q, qd, torque, _ZERO5, self._p))
+        dfdx, dfdt = jac[:50].reshape(5, 10), jac[50:].reshape(5, 3)
+        dmdq = np.array(num.jac_inertial(q, qdd.tolist(), self._p)).reshape(5, 5)
         dfdx[:, :5] -= dmdq
         m = self.mass_matrix(x0)
         a = np.zeros((states.N_X, states.N_X))

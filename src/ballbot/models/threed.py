@@ -31,8 +31,6 @@ Options (each a different generated module):
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,18 +105,9 @@ class ModelOptions:
                 "model_version": _MODEL_VERSION,
                 "ball_spin": self.ball_spin,
                 "friction": self.friction,
-                "source_sha256": _source_digest(),
+                "source_sha256": codegen.source_digest(Path(__file__)),
             }
         )
-
-
-@functools.cache
-def _source_digest() -> str:
-    """Digest of this file and of codegen.py: editing the derivation invalidates the cache."""
-    h = hashlib.sha256()
-    for path in (Path(__file__), Path(codegen.__file__)):
-        h.update(path.read_bytes())
-    return h.hexdigest()
 
 
 def parameter_vector(robot: RobotParams, *, pivot_friction: float = 0.0) -> np.ndarray:
