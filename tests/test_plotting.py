@@ -89,3 +89,46 @@ def test_degrees_only_for_display():
 def test_result_plot_method(results, tmp_path):
     paths = results[0].plot(tmp_path)
     assert all(_is_png(p) for p in paths.values())
+
+
+def test_plot_result_names_and_unknown_name(results, tmp_path):
+    ok, _ = results
+    paths = plotting.plot_result(ok, tmp_path, names=("path", "tilt"))
+    assert set(paths) == {"path", "tilt"}
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["path.png", "tilt.png"]
+    with pytest.raises(ValueError, match="unknown plots \\['bode'\\]"):
+        plotting.plot_result(ok, tmp_path, names=("bode",))
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_plot_job_draws_what_plot_result_draws(results, tmp_path, processes):
+    # The plot processes read the result back from its files (exact floats) and draw the same
+    # figures: the PNG bytes equal those drawn in this process (Agg is deterministic).
+    from ballbot.plotjob import PlotJob
+    from ballbot.resultfiles import write_result
+
+    for res, sub in zip(results, ("ok", "fell"), strict=True):
+        folder = tmp_path / sub
+        write_result(res, folder, scenario_name=sub)
+        with PlotJob(processes) as job:
+            paths = job.draw(folder)
+        assert set(paths) == set(plotting.PLOT_NAMES)
+        here = plotting.plot_result(res, tmp_path / f"{sub}-here")
+        for name, path in paths.items():
+            assert path == folder.resolve() / f"{name}.png"
+            assert path.read_bytes() == here[name].read_bytes(), name
+
+
+def test_plot_job_failure_and_close(tmp_path):
+    from ballbot.plotjob import PlotJob, PlotJobError
+
+    with PlotJob(2) as job:
+        with pytest.raises(PlotJobError, match="failed in a plot process: .*not a result"):
+            job.draw(tmp_path)  # no result files there
+        with pytest.raises(PlotJobError, match="used or closed"):
+            job.draw(tmp_path)
+    job = PlotJob(1)
+    job.close()  # leaving without drawing: the process ends, nothing is written
+    assert not list(tmp_path.iterdir())
+    with pytest.raises(ValueError, match="processes must be >= 1"):
+        PlotJob(0)

@@ -80,6 +80,22 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+def warm_up_figure() -> Figure:
+    """A small figure with the kinds of artists the plots here draw (lines, labels, a title, a
+    legend, a grid), for a process to draw once before the real plots (:mod:`ballbot.plotjob`)."""
+    fig, (ax,) = _new_figure()
+    t = np.linspace(0.0, 1.0, 50)
+    ax.plot(t, np.sin(t), label="phi [deg]")
+    ax.step(t, np.cos(t), where="post", linestyle=":", label="tau_1 [N m]")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("angle [deg]")
+    ax.set_title("robot | model | controller\nstatus", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    _fit_margins(fig)
+    return fig
+
+
 def _title(result: SimResult) -> str:
     title = f"{result.robot_name} | {result.plant_name} | {result.controller_name}"
     if not result.ok:
@@ -186,21 +202,33 @@ def plot_torques(result: SimResult, path: str | Path) -> Path:
     return _save(fig, path)
 
 
-def plot_result(result: SimResult, out_dir: str | Path) -> dict[str, Path]:
+PLOT_NAMES: tuple[str, ...] = ("tilt", "position", "path", "torques")
+"""The plots of :func:`plot_result`, each written as ``<name>.png``."""
+
+
+def plot_result(result: SimResult, out_dir: str | Path,
+                names: Sequence[str] = PLOT_NAMES) -> dict[str, Path]:
     """Write ``tilt.png``, ``position.png``, ``path.png`` and ``torques.png`` into ``out_dir``.
+
+    Parameters
+    ----------
+    result : SimResult
+    out_dir : str or Path
+    names : sequence of str
+        Which of :data:`PLOT_NAMES` to write (default: all).
 
     Returns
     -------
     dict of str to Path
-        ``{"tilt": ..., "position": ..., "path": ..., "torques": ...}``.
+        ``{"tilt": ..., "position": ..., "path": ..., "torques": ...}``, the ones written.
     """
+    draw = {"tilt": plot_tilt, "position": plot_position, "path": plot_path,
+            "torques": plot_torques}
+    unknown = [n for n in names if n not in draw]
+    if unknown:
+        raise ValueError(f"unknown plots {unknown} (plots: {', '.join(PLOT_NAMES)})")
     out = Path(out_dir)
-    return {
-        "tilt": plot_tilt(result, out / "tilt.png"),
-        "position": plot_position(result, out / "position.png"),
-        "path": plot_path(result, out / "path.png"),
-        "torques": plot_torques(result, out / "torques.png"),
-    }
+    return {name: draw[name](result, out / f"{name}.png") for name in names}
 
 
 def _check_labels(results: Sequence[SimResult], labels: Sequence[str]) -> None:

@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -577,12 +578,16 @@ class PlanarPlant:
         self._p = [self.parameters[n] for n in PARAMETER_NAMES]
         self.ball_torque_matrix = wheel_speed_matrix(drive, robot.ball.radius).T
         self._wt_rows = self.ball_torque_matrix.tolist()
+        self._n_inputs = len(self.inputs)
         self._B = omega_rel_jacobian(robot.ball.radius).T @ self.ball_torque_matrix
         self._B.setflags(write=False)
 
     def _torque(self, u: Any) -> list[float]:
         uu = np.asarray(u, dtype=float).tolist()
-        return [sum(w * v for w, v in zip(row, uu, strict=True)) for row in self._wt_rows]
+        if len(uu) != self._n_inputs:
+            raise ValueError(f"u must have {self._n_inputs} entries, got {len(uu)}")
+        # map(mul) sums in the same order as a generator expression, at a third of its cost
+        return [sum(map(operator.mul, row, uu)) for row in self._wt_rows]
 
     def _blocks(self, x: Any, torque: list[float], q_ext: Any) -> list[float]:
         xs = np.asarray(x, dtype=float).tolist()
