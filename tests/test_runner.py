@@ -57,6 +57,16 @@ def test_simulate_cli_writes_files_with_units(tmp_path, capsys):
     assert columns["phi"][0] == pytest.approx(math.radians(2.0), rel=1e-12)
 
 
+def test_simulate_cli_draws_plots_in_plot_processes(tmp_path, capsys):
+    # Without --no-plots the plot processes (ballbot.plotjob) draw the four PNGs from the files.
+    out = tmp_path / "sim"
+    assert main(["simulate", "pham-balance", "--out", str(out), "--format", "json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["status"] == "ok"
+    for name in ("tilt", "position", "path", "torques"):
+        assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_simulate_reports_a_fall_with_exit_1(tmp_path, capsys):
     # Open loop from a tilt: the run ends with status 'fell', the time and the reason.
     scenario = tmp_path / "fall.yaml"

@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ from ballbot.sweep import (
     read_results,
     region_of_attraction,
     replay_run,
+    resolve_backend,
     resolve_sweep_path,
     run_sweep,
     tilt_to_angles,
@@ -105,7 +107,8 @@ def spec_file(tmp_path_factory) -> Path:
 def reference_sweep(spec_file, tmp_path_factory) -> Path:
     """The tiny sweep run in-process (workers=1), uninterrupted."""
     out = tmp_path_factory.mktemp("ref") / "out"
-    summary = run_sweep(load_sweep(spec_file), out, workers=1, progress=False)
+    summary = run_sweep(load_sweep(spec_file), out, workers=1, progress=False,
+                        backend="reference")
     assert summary["complete"] and summary["runs_new"] == 10
     return out
 
@@ -383,7 +386,8 @@ def test_replay_through_run_and_write_when_designed_on_the_sampled_robot(tmp_pat
 
 
 def test_two_workers_give_identical_results(reference_sweep, spec_file, tmp_path):
-    run_sweep(load_sweep(spec_file), tmp_path / "w2", workers=2, progress=False, plots=False)
+    run_sweep(load_sweep(spec_file), tmp_path / "w2", workers=2, progress=False, plots=False,
+              backend="reference")
     assert same_rows(rows(tmp_path / "w2"), rows(reference_sweep))
 
 
@@ -391,7 +395,7 @@ def test_dask_local_cluster_gives_identical_results(reference_sweep, spec_file, 
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
-        summary = run_sweep(load_sweep(spec_file), tmp_path / "dask",
+        summary = run_sweep(load_sweep(spec_file), tmp_path / "dask", backend="reference",
                             scheduler=cluster.scheduler_address, progress=False, plots=False)
     assert summary["complete"]
     assert same_rows(rows(tmp_path / "dask"), rows(reference_sweep))
@@ -399,8 +403,9 @@ def test_dask_local_cluster_gives_identical_results(reference_sweep, spec_file, 
 
 def test_resume_after_sigkill_loses_and_repeats_nothing(reference_sweep, spec_file, tmp_path):
     out = tmp_path / "killed"
+    # The reference backend: the compiled one could finish before the kill.
     cmd = [sys.executable, "-m", "ballbot.cli", "sweep", str(spec_file), "--out", str(out),
-           "--workers", "1", "--quiet", "--no-plots"]
+           "--workers", "1", "--quiet", "--no-plots", "--backend", "reference"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
@@ -453,8 +458,138 @@ def test_progress_bar_goes_to_stderr(tmp_path, capsys):
 
 
 def test_unknown_backend_is_a_user_error(tmp_path):
-    with pytest.raises(BallbotInputError, match="unknown simulation backend 'warp'"):
+    with pytest.raises(BallbotInputError, match=r"unknown simulation backend 'warp' "
+                                                r"\(available: auto, fast, reference\)"):
         run_sweep(parse_sweep(_mutate(runs=1)), tmp_path / "b", backend="warp")
+
+
+# The fast backend's rows equal the reference's to rounding (observed ~1e-13 relative on the
+# settling times, ~1e-16 elsewhere; docs/performance.md), not bit for bit.
+FAST_RTOL = 1e-9
+
+
+def close_rows(a: list[dict], b: list[dict], rtol: float = FAST_RTOL) -> bool:
+    """Rows equal in every non-float column and within ``rtol`` (or both nan) in the floats."""
+    if len(a) != len(b):
+        return False
+    for ra, rb in zip(a, b, strict=True):
+        if ra.keys() != rb.keys():
+            return False
+        for key, x in ra.items():
+            y = rb[key]
+            if isinstance(x, float) and isinstance(y, float):
+                if not (math.isnan(x) and math.isnan(y)) and not math.isclose(
+                        x, y, rel_tol=rtol, abs_tol=1e-12):
+                    return False
+            elif x != y:
+                return False
+    return True
+
+
+def manifest_backend(out_dir: Path) -> str:
+    return json.loads((out_dir / "manifest.json").read_text())["backend"]
+
+
+SHORT = _mutate(runs=2)  # runs 0-3 of TINY (the draws depend on the sample, not on runs)
+
+
+@pytest.fixture(scope="module")
+def fast_sweep(tmp_path_factory) -> Path:
+    """SHORT run uninterrupted with the default backend, where numba is installed."""
+    pytest.importorskip("numba")
+    out = tmp_path_factory.mktemp("fast") / "out"
+    summary = run_sweep(parse_sweep(SHORT), out, workers=1, progress=False, plots=False)
+    assert summary["complete"] and summary["backend"] == "fast"
+    return out
+
+
+def test_auto_backend_is_fast_with_numba(fast_sweep, reference_sweep):
+    assert resolve_backend("auto") == "fast"
+    assert manifest_backend(fast_sweep) == "fast"
+    assert json.loads((fast_sweep / "summary.json").read_text())["backend"] == "fast"
+    assert "backend `fast`" in (fast_sweep / "summary.md").read_text()
+    assert close_rows(rows(fast_sweep), rows(reference_sweep)[:4])
+
+
+def test_auto_backend_falls_back_to_reference_without_numba(monkeypatch, reference_sweep,
+                                                            fast_sweep, tmp_path):
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba raises ImportError
+    assert resolve_backend("auto") == "reference"
+    summary = run_sweep(parse_sweep(SHORT), tmp_path / "ref", workers=1, progress=False,
+                        plots=False)
+    assert summary["backend"] == manifest_backend(tmp_path / "ref") == "reference"
+    assert same_rows(rows(tmp_path / "ref"), rows(reference_sweep)[:4])  # bit for bit
+    with pytest.raises(BallbotInputError, match=r"backend 'fast': .*pip install 'ballbot\[fast"):
+        run_sweep(parse_sweep(SHORT), tmp_path / "f", backend="fast")
+    # A folder of fast runs is not continued with the reference simulator: no mixed folder.
+    with pytest.raises(BallbotInputError, match="holds results of the 'fast' backend, which "
+                                                "cannot run here"):
+        run_sweep(parse_sweep(SHORT), fast_sweep, workers=1, progress=False)
+
+
+@pytest.mark.parametrize("first", ["reference", "fast"])
+def test_resume_keeps_the_folders_backend(first, fast_sweep, reference_sweep, tmp_path):
+    """The backend is not in the spec hash: the default (auto) resumes a folder with the
+    backend that computed its runs, whatever this machine would pick for a new one, and the
+    rows are those of an uninterrupted sweep with that backend, bit for bit. Another backend
+    named explicitly is refused, so a folder never mixes backends."""
+    out = tmp_path / first
+    part = run_sweep(parse_sweep(SHORT), out, workers=1, progress=False, plots=False,
+                     backend=first, max_runs=2)
+    assert not part["complete"]
+    summary = run_sweep(parse_sweep(SHORT), out, workers=1, progress=False, plots=False)
+    assert summary["complete"] and summary["runs_new"] == 2
+    assert summary["backend"] == manifest_backend(out) == first
+    expected = rows(reference_sweep)[:4] if first == "reference" else rows(fast_sweep)
+    assert same_rows(rows(out), expected)
+    other = "fast" if first == "reference" else "reference"
+    with pytest.raises(BallbotInputError, match=f"holds results of the '{first}' backend, not "
+                                                f"'{other}': resume with --backend {first}"):
+        run_sweep(parse_sweep(SHORT), out, backend=other)
+
+
+def test_builtin_study_rows_equal_with_the_default_and_reference_backends(tmp_path, capsys):
+    """A built-in study (shortened) on the command line: the default backend is the fast one
+    here, it runs every case in the compiled loop, and its rows are the reference's."""
+    pytest.importorskip("numba")
+    import ballbot.sweep.executor as executor
+
+    path = resolve_sweep_path("pham-robustness")
+    short = write_spec(tmp_path / "pham.yaml",
+                       load_yaml_mapping(path) | {"runs": 2, "duration": 3.0})
+    out = {}
+    for backend in ("reference", None):
+        out[backend] = tmp_path / str(backend)
+        argv = ["sweep", str(short), "--out", str(out[backend]), "--workers", "1", "--no-plots"]
+        assert main(argv + (["--backend", backend] if backend else [])) == 0
+        assert f"(backend: {backend or 'fast'})" in capsys.readouterr().out
+    assert manifest_backend(out[None]) == "fast"
+    assert close_rows(rows(out[None]), rows(out["reference"]))
+    assert {r["status"] for r in rows(out[None])} == {"ok"}
+    # Every run of the study goes through the compiled loop, none to the reference simulator.
+    spec = load_sweep(short)
+    fallbacks = []
+    original = executor.simulate_case
+
+    def spy(case):
+        fallbacks.append(case.run)
+        return original(case)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(executor, "simulate_case", spy)
+        evaluate_runs(spec, range(spec.n_runs), backend="auto")
+    assert fallbacks == []
+
+
+@pytest.mark.slow
+def test_pham_robustness_rows_equal_with_the_default_and_reference_backends(tmp_path):
+    """The whole built-in study, both ways (about 30 s on 2 cores)."""
+    pytest.importorskip("numba")
+    for backend in ("reference", "auto"):
+        assert main(["sweep", "pham-robustness", "--out", str(tmp_path / backend), "--quiet",
+                     "--no-plots", "--backend", backend]) == 0
+    assert manifest_backend(tmp_path / "auto") == "fast"
+    assert close_rows(rows(tmp_path / "auto"), rows(tmp_path / "reference"))
 
 
 # --------------------------------------------------------------------------- statistics
@@ -553,22 +688,35 @@ def _hardware_scenario():
     return None
 
 
-def test_nominal_design_path_equals_run_scenario(spec_file):
-    """simulate_with_design(s, s) must stay run_scenario(s), bit for bit (it mirrors its
-    keyword arguments to design on the nominal robot and simulate the sampled one)."""
-    from ballbot.scenarios import run_scenario
-    from ballbot.sweep.executor import simulate_with_design
+def test_nominal_design_is_run_scenario_with_the_nominal_design_robot(spec_file, monkeypatch):
+    """design: nominal runs run_scenario(sampled scenario, design_robot=nominal robot): the
+    sweep's row is that run's, and its controller's gains are the nominal robot's design, not
+    the sampled robot's."""
+    import ballbot.scenarios as scenarios
+    from ballbot.metrics import summary_metrics
 
-    cases = [load_sweep(spec_file).case(3).scenario]
-    hardware = _hardware_scenario()
-    if hardware is not None:
-        cases.append(hardware)
-    for sc in cases:
-        a, b = run_scenario(sc), simulate_with_design(sc, sc)
-        assert a.status == b.status
-        for name in ("time", "states", "inputs", "commanded_inputs"):
-            assert np.array_equal(getattr(a, name), getattr(b, name)), name
-        assert a.signals.keys() == b.signals.keys()
+    spec = load_sweep(spec_file)
+    case = spec.case(2)
+    built = []
+
+    def spy(scenario):
+        built.append(original(scenario))
+        return built[-1]
+
+    original = scenarios.build_controller
+    monkeypatch.setattr(scenarios, "build_controller", spy)
+    result = scenarios.run_scenario(case.scenario, design_robot=spec.base.robot)
+    monkeypatch.undo()
+    nominal = original(replace(case.scenario, robot=spec.base.robot)).design.K
+    perturbed = original(case.scenario).design.K
+    assert len(built) == 1 and np.array_equal(built[0].design.K, nominal)
+    assert not np.allclose(nominal, perturbed, rtol=1e-6, atol=0.0)
+    row = evaluate_runs(spec, [2], backend="reference")[0]
+    metrics = summary_metrics(result)
+    assert row["status"] == result.status == "ok"
+    for m in ("peak_tilt_deg", "max_motor_torque_Nm"):
+        assert row[m] == metrics[m][0], m
+    assert row["final_tilt_deg"] == math.degrees(result.tilt()[-1])
 
 
 def test_sensor_noise_gets_a_seed_per_sample():

@@ -198,13 +198,19 @@ def cmd_controllers(args: argparse.Namespace) -> None:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Simulate one scenario and write its results."""
-    from ballbot.runner import run_and_write
-    from ballbot.scenarios import load_scenario
+    from contextlib import nullcontext
 
-    scenario = load_scenario(args.scenario)
-    if args.model:
-        scenario = scenario.with_model(args.model)
-    summary, _ = run_and_write(scenario, Path(args.out), plots=not args.no_plots)
+    from ballbot.plotjob import PlotJob
+
+    # started first: the plot process imports matplotlib while this one loads and simulates
+    with nullcontext(False) if args.no_plots else PlotJob() as plots:
+        from ballbot.runner import run_and_write
+        from ballbot.scenarios import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        if args.model:
+            scenario = scenario.with_model(args.model)
+        summary, _ = run_and_write(scenario, Path(args.out), plots=plots)
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
 
@@ -354,7 +360,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             if roa:
                 line += f", recovers {roa['min_radius_deg']:.3g} deg tilt in every direction"
             print(line)
-        print(f"results written to {args.out}")
+        print(f"results written to {args.out} (backend: {summary['backend']})")
     return 0
 
 
@@ -476,8 +482,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run on a Dask distributed scheduler, e.g. tcp://host:8786")
     p.add_argument("--replay", type=int, default=None, metavar="K",
                    help="simulate run K alone and write its full result files into --out")
-    p.add_argument("--backend", default="reference",
-                   help="simulation backend (default: reference)")
+    p.add_argument("--backend", default="auto",
+                   help="simulation backend: fast (the compiled loop for the runs it can "
+                        "do, needs numba), reference (the Python simulator) or auto (default: "
+                        "the results folder's when resuming, else fast when numba is "
+                        "installed, else reference)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no text summary")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     return parser

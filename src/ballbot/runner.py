@@ -13,6 +13,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from ballbot.params import RobotParams
+from ballbot.plotjob import PlotJob
 from ballbot.scenarios import Scenario, load_scenario, run_scenario
 
 DEMO_SCENARIOS = ("pham-balance", "pham-impulse", "pham-transfer-step", "pham-transfer-ramp")
@@ -38,9 +40,21 @@ def paper_comparison(scenario: Scenario, metrics: dict[str, Any]) -> list[dict[s
 
 
 def run_and_write(
-    scenario: Scenario, out_dir: Path, *, plots: bool = True
+    scenario: Scenario, out_dir: Path, *, plots: bool | PlotJob = True,
+    design_robot: RobotParams | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Simulate a scenario and write timeseries.csv, summary.json and plots into ``out_dir``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out_dir : Path
+    plots : bool or PlotJob
+        Write the PNG plots: in this process (``True``), or in a plot process started before
+        (:class:`ballbot.plotjob.PlotJob`), or not at all (``False``).
+    design_robot : RobotParams, optional
+        The robot the controller is designed for (default: the scenario's; see
+        :func:`ballbot.scenarios.run_scenario`).
 
     Returns
     -------
@@ -53,7 +67,7 @@ def run_and_write(
     from ballbot.resultfiles import write_result
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_scenario(scenario)
+    result = run_scenario(scenario, design_robot=design_robot)
     metrics = {k: {"value": v, "unit": u} for k, (v, u) in summary_metrics(result).items()}
     extra = {
         "description": scenario.description,
@@ -63,7 +77,9 @@ def run_and_write(
         "paper_comparison": paper_comparison(scenario, metrics),
     }
     write_result(result, out_dir, scenario_name=scenario.name, extra_summary=extra)
-    if plots:
+    if isinstance(plots, PlotJob):
+        plots.draw(out_dir)
+    elif plots:
         from ballbot.plotting import plot_result
 
         plot_result(result, out_dir)

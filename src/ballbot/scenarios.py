@@ -8,7 +8,7 @@ A scenario is data (docs/scenario-file.md). :func:`load_scenario` validates a fi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -454,19 +454,28 @@ def build_controller(scenario: Scenario) -> Any:
                  torque_limit=effective_torque_limit(scenario), source=scenario.source_file)
 
 
-def run_scenario(scenario: Scenario, **overrides: Any) -> Any:
+def run_scenario(scenario: Scenario, *, design_robot: RobotParams | None = None,
+                 **overrides: Any) -> Any:
     """Simulate a scenario and return its ``SimResult``.
 
     Parameters
     ----------
     scenario : Scenario
+        The plant side: robot, model, initial state, reference, disturbances, limits, sensors.
+    design_robot : RobotParams, optional
+        The robot the controller is designed for (default: the scenario's). Another robot
+        simulates a controller that does not know the plant's true parameters, e.g. one
+        designed for the nominal robot running on a perturbed one. The rest of the design
+        (kind, parameters, design model, sample time) comes from ``scenario``; its torque
+        limit is the scenario's, else the design robot's motor's.
     **overrides
         Keyword arguments passed on to :func:`ballbot.simulation.simulate` (e.g. ``rtol``).
     """
     from ballbot.simulation import simulate
 
     plant = build_plant(scenario.robot, scenario.model)
-    controller = build_controller(scenario)
+    design = scenario if design_robot is None else replace(scenario, robot=design_robot)
+    controller = build_controller(design)
     kwargs: dict[str, Any] = dict(
         x0=scenario.x0, t_final=scenario.duration, reference=scenario.reference,
         disturbances=scenario.disturbances, torque_limit=effective_torque_limit(scenario),

@@ -11,6 +11,7 @@ from ballbot.sweep.executor import (
     evaluate_runs,
     register_backend,
     replay_run,
+    resolve_backend,
     run_sweep,
     simulate_case,
 )
@@ -62,6 +63,7 @@ __all__ = [
     "region_of_attraction",
     "register_backend",
     "replay_run",
+    "resolve_backend",
     "resolve_sweep_path",
     "run_sweep",
     "simulate_case",

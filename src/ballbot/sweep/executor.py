@@ -19,9 +19,12 @@ Simulation backends
 -------------------
 :func:`evaluate_runs` simulates a chunk through a *backend*: a function
 ``(cases: Sequence[RunCase]) -> list[SimResult | BaseException]``. ``"reference"`` runs
-:func:`ballbot.scenarios.run_scenario`'s path per case. A batch simulator (e.g. the compiled fast
-path in :mod:`ballbot.fastsim`) registers itself with :func:`register_backend` and then receives
-whole chunks, to run them at once.
+:func:`ballbot.scenarios.run_scenario` per case. A batch simulator registers itself with
+:func:`register_backend` and then receives whole chunks, to run them at once: ``"fast"``
+(:mod:`ballbot.fastsim`) runs the cases it can in the compiled loop and the others through
+``"reference"``. :func:`run_sweep`'s default, ``"auto"``, is the backend already recorded in the
+results folder when resuming (a folder never mixes backends: their results agree to rounding,
+not bit for bit), else ``"fast"`` when numba can be imported, else ``"reference"``.
 """
 
 from __future__ import annotations
@@ -43,6 +46,9 @@ from ballbot.sweep.spec import RunCase, SweepSpec
 Backend = Callable[[Sequence[RunCase]], list[Any]]
 
 _BACKENDS: dict[str, Backend] = {}
+
+AUTO = "auto"
+"""The backend name that picks one (see :func:`resolve_backend`)."""
 
 
 def register_backend(name: str, backend: Backend) -> None:
@@ -68,7 +74,7 @@ def backend_names() -> list[str]:
 
 
 def _load_optional_backends() -> None:
-    """Import modules that register backends (the fast path, once it exists)."""
+    """Import modules that register backends (the fast path)."""
     if "fast" not in _BACKENDS:
         try:
             from ballbot.fastsim import register_sweep_backend
@@ -78,71 +84,74 @@ def _load_optional_backends() -> None:
         register_sweep_backend()
 
 
+def fast_available() -> bool:
+    """Whether the ``"fast"`` backend can run here (numba imports)."""
+    try:
+        from ballbot.fastsim import require_numba
+
+        require_numba()
+    except ImportError:
+        return False
+    return True
+
+
+def resolve_backend(name: str, recorded: str | None = None) -> str:
+    """The backend a sweep runs with: ``name``, with ``"auto"`` resolved.
+
+    Parameters
+    ----------
+    name : str
+        A registered backend or ``"auto"``.
+    recorded : str, optional
+        The backend recorded in the results folder being resumed.
+
+    Returns
+    -------
+    str
+        ``"auto"`` gives ``recorded`` when there is one, else ``"fast"`` when numba imports,
+        else ``"reference"``; any other name is returned as it is.
+
+    Raises
+    ------
+    BallbotInputError
+        If the backend is unknown, or is ``"fast"`` and numba is not installed.
+    """
+    if name == AUTO:
+        name = recorded or ("fast" if fast_available() else "reference")
+    get_backend(name)
+    if name == "fast" and not fast_available():
+        from ballbot.fastsim.compiled import INSTALL_HINT
+
+        raise BallbotInputError(f"simulation backend 'fast': {INSTALL_HINT}")
+    return name
+
+
 def get_backend(name: str) -> Backend:
-    """A backend by name, or a one-line error listing the registered ones."""
+    """A backend by name (``"auto"`` resolved), or a one-line error listing the names."""
+    if name == AUTO:
+        name = resolve_backend(name)
     if name not in _BACKENDS:
         _load_optional_backends()
     try:
         return _BACKENDS[name]
     except KeyError:
         raise BallbotInputError(f"unknown simulation backend '{name}' (available: "
-                                f"{', '.join(sorted(_BACKENDS))})") from None
+                                f"{', '.join([AUTO, *sorted(_BACKENDS)])})") from None
 
 
 # --------------------------------------------------------------------------- one run
 def simulate_case(case: RunCase) -> Any:
     """Simulate one valid run with the reference simulator and return its ``SimResult``.
 
-    The plant is built from ``case.scenario`` (the sampled robot); the controller from
-    ``case.design_scenario``. When both hold the same robot this is exactly
-    :func:`ballbot.scenarios.run_scenario`; otherwise :func:`simulate_with_design`.
+    :func:`ballbot.scenarios.run_scenario` of ``case.scenario`` (the sampled robot) with the
+    controller designed for ``case.design_scenario``'s robot.
     """
     from ballbot.scenarios import run_scenario
 
     scenario, design = case.scenario, case.design_scenario
     if scenario is None or design is None:
         raise BallbotInputError(case.invalid or "invalid run")
-    if design.robot == scenario.robot:
-        return run_scenario(scenario)
-    return simulate_with_design(scenario, design)
-
-
-# Scenario fields that run_scenario passes to simulate() when a run has hardware effects.
-_HARDWARE_FIELDS = ("sensors", "actuators", "delay_steps", "seed")
-
-
-def simulate_with_design(scenario: Any, design: Any) -> Any:
-    """:func:`ballbot.scenarios.run_scenario` with the controller built from another scenario.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        What is simulated (plant, initial state, reference, disturbances, limits, sensors).
-    design : Scenario
-        What the controller is designed from (:func:`ballbot.scenarios.build_controller`),
-        e.g. the same scenario on the nominal robot.
-
-    Notes
-    -----
-    It passes ``simulate`` the keyword arguments ``run_scenario`` passes; a test checks that
-    ``simulate_with_design(s, s)`` equals ``run_scenario(s)`` bit for bit, on scenarios with
-    and without sensor and actuator models.
-    """
-    from ballbot.scenarios import build_controller, build_plant, effective_torque_limit
-    from ballbot.simulation import simulate
-
-    plant = build_plant(scenario.robot, scenario.model)
-    controller = build_controller(design)
-    kwargs: dict[str, Any] = dict(
-        x0=scenario.x0, t_final=scenario.duration, reference=scenario.reference,
-        disturbances=scenario.disturbances, torque_limit=effective_torque_limit(scenario),
-        fall_tilt=scenario.fall_tilt, integrator=scenario.integrator,
-    )
-    hardware = {k: getattr(scenario, k) for k in _HARDWARE_FIELDS if hasattr(scenario, k)}
-    if (hardware.get("sensors") is not None or hardware.get("actuators") is not None
-            or (hardware.get("delay_steps") or 0) > 0):
-        kwargs.update(hardware)
-    return simulate(plant, controller, **kwargs)
+    return run_scenario(scenario, design_robot=design.robot)
 
 
 def _reference_backend(cases: Sequence[RunCase]) -> list[Any]:
@@ -218,7 +227,8 @@ def evaluate_runs(spec: SweepSpec, runs: Sequence[int],
     runs : sequence of int
         Run indices.
     backend : str
-        Simulation backend (see :func:`register_backend`).
+        Simulation backend (see :func:`register_backend`), or ``"auto"`` (see
+        :func:`resolve_backend`).
     """
     simulate_many = get_backend(backend)
     cases = [spec.case(int(k)) for k in runs]
@@ -333,7 +343,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     client: Any = None,
-    backend: str = "reference",
+    backend: str = AUTO,
     progress: bool | None = None,
     chunk_size: int | None = None,
     plots: bool = True,
@@ -346,7 +356,8 @@ def run_sweep(
     spec : SweepSpec
     out_dir : str or Path
         Results folder. If it holds finished runs of the same spec (same
-        :attr:`SweepSpec.spec_hash`) and backend, those runs are skipped.
+        :attr:`SweepSpec.spec_hash`), those runs are skipped; the rest run with the backend
+        that computed them (another one given explicitly is refused).
     workers : int, optional
         Local worker processes (default: the number of cores); 1 runs in this process.
         Ignored with a Dask scheduler.
@@ -355,7 +366,10 @@ def run_sweep(
     client : distributed.Client, optional
         A connected Dask client to use instead of ``scheduler``.
     backend : str
-        Simulation backend (see :func:`register_backend`).
+        Simulation backend (see :func:`register_backend`), or ``"auto"`` (see
+        :func:`resolve_backend`): the folder's when resuming, else ``"fast"`` when numba
+        imports, else ``"reference"``. The one that ran is in the summary's ``backend`` and
+        the manifest.
     progress : bool, optional
         Show a progress bar on stderr (default: when stderr is a terminal).
     chunk_size : int, optional
@@ -372,10 +386,17 @@ def run_sweep(
         computed by this call), ``complete`` and ``code_changed`` (the folder holds runs of
         another version of the package's code: see :mod:`ballbot.sweep.store`).
     """
-    from ballbot.sweep.store import SweepStore
+    from ballbot.sweep.store import SweepStore, recorded_backend
     from ballbot.sweep.summary import write_summary
 
-    get_backend(backend)  # fail early on an unknown backend
+    recorded = recorded_backend(out_dir) if backend == AUTO else None
+    try:
+        backend = resolve_backend(backend, recorded)  # fails early on an unknown backend
+    except BallbotInputError as exc:
+        if recorded is None:
+            raise
+        raise BallbotInputError(f"{out_dir}: holds results of the '{recorded}' backend, which "
+                                f"cannot run here ({exc}): use another --out") from None
     store = SweepStore.open(out_dir, spec, backend=backend)
     try:
         done = store.finished_runs()
@@ -440,11 +461,11 @@ def replay_run(spec: SweepSpec, run: int, out_dir: str | Path, *,
                plots: bool = True) -> tuple[dict[str, Any], Any]:
     """Simulate run ``run`` of a sweep alone and write its full result files.
 
-    Writes what ``ballbot simulate`` writes (``timeseries.csv``, ``summary.json``, plots; via
-    :func:`ballbot.runner.run_and_write` when the controller is designed on the run's own
-    robot) plus ``sweep_run.json``: the sweep, the run, the sample, the controller and the
-    sampled values. If ``out_dir`` is a sweep's results folder, the files go to
-    ``out_dir/replay-K`` instead, so they do not mix with the sweep's.
+    Writes what ``ballbot simulate`` writes (``timeseries.csv``, ``summary.json``, plots:
+    :func:`ballbot.runner.run_and_write` with the run's design robot) plus ``sweep_run.json``:
+    the sweep, the run, the sample, the controller and the sampled values. If ``out_dir`` is a
+    sweep's results folder, the files go to ``out_dir/replay-K`` instead, so they do not mix
+    with the sweep's.
 
     Returns
     -------
@@ -454,7 +475,7 @@ def replay_run(spec: SweepSpec, run: int, out_dir: str | Path, *,
     """
     import json
 
-    from ballbot.resultfiles import atomic_write_text, read_summary
+    from ballbot.resultfiles import atomic_write_text
     from ballbot.runner import run_and_write
     from ballbot.sweep.store import MANIFEST_NAME
 
@@ -469,33 +490,10 @@ def replay_run(spec: SweepSpec, run: int, out_dir: str | Path, *,
         raise BallbotInputError(f"run {run} is invalid: {case.invalid}")
     out.mkdir(parents=True, exist_ok=True)
     assert case.scenario is not None and case.design_scenario is not None
-    if case.design_scenario.robot == case.scenario.robot:
-        summary, result = run_and_write(case.scenario, out, plots=plots)
-    else:
-        result = simulate_case(case)
-        _write_like_run_and_write(case, result, out, plots=plots)
-        summary = read_summary(out / "summary.json")
+    summary, result = run_and_write(case.scenario, out, plots=plots,
+                                    design_robot=case.design_scenario.robot)
     atomic_write_text(out / "sweep_run.json", json.dumps(_plain(info), indent=2) + "\n")
     return summary, result
-
-
-def _write_like_run_and_write(case: RunCase, result: Any, out: Path, *, plots: bool) -> None:
-    """What :func:`ballbot.runner.run_and_write` writes, for a result simulated here."""
-    from ballbot.metrics import summary_metrics
-    from ballbot.resultfiles import write_result
-    from ballbot.runner import paper_comparison
-
-    scenario = case.scenario
-    assert scenario is not None
-    metrics = {k: {"value": v, "unit": u} for k, (v, u) in summary_metrics(result).items()}
-    extra = {"description": scenario.description, "source": scenario.source,
-             "controller_kind": scenario.controller, "sample_time_s": scenario.sample_time,
-             "paper_comparison": paper_comparison(scenario, metrics)}
-    write_result(result, out, scenario_name=scenario.name, extra_summary=extra)
-    if plots:
-        from ballbot.plotting import plot_result
-
-        plot_result(result, out)
 
 
 def _plain(obj: Any) -> Any:

@@ -13,7 +13,8 @@ Every file is written atomically (a temporary file in the same folder, fsync, re
 cleared on the next start. The part files on disk, not the manifest, say which runs are
 finished: restarting the same sweep on the folder reads them, skips those runs and computes the
 rest. A folder holds one sweep: starting a different spec (another
-:attr:`~ballbot.sweep.spec.SweepSpec.spec_hash`) or another backend on it is refused. The
+:attr:`~ballbot.sweep.spec.SweepSpec.spec_hash`) or another backend on it is refused (the
+backend is not part of the spec hash: ``auto`` resumes with the recorded one). The
 manifest also records a hash of the package's source code per session (``code_hashes``):
 resuming after the code changed is allowed but flagged (``code_changed`` in the summary, a
 warning on the command line), since the folder then mixes results of two code versions. While a
@@ -172,7 +173,8 @@ class SweepStore:
         if data.get("backend") != self.backend:
             raise BallbotInputError(
                 f"{self.out_dir}: holds results of the '{data.get('backend')}' backend, not "
-                f"'{self.backend}': use another --out")
+                f"'{self.backend}': resume with --backend {data.get('backend')} (or auto), or "
+                "use another --out")
         previous = [h for h in data.get("code_hashes", []) if isinstance(h, str)]
         self.code_hashes = previous + [h for h in self.code_hashes if h not in previous]
 
@@ -235,6 +237,17 @@ class SweepStore:
     def read(self, columns: list[str] | None = None) -> Any:
         """Every finished run as a ``pyarrow.Table``, one row per run, sorted by run."""
         return read_results(self.out_dir, columns=columns, schema=self.schema)
+
+
+def recorded_backend(out_dir: str | Path) -> str | None:
+    """The backend named in a results folder's manifest; None without a readable one (then
+    :meth:`SweepStore.open` says what is wrong with the folder)."""
+    try:
+        data = json.loads((Path(out_dir) / MANIFEST_NAME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    value = data.get("backend") if isinstance(data, dict) else None
+    return value if isinstance(value, str) else None
 
 
 def _parquet_bytes(pq: Any, table: Any) -> bytes:

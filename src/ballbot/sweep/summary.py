@@ -347,7 +347,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         f"integrator {sw['integrator']}, {sw['duration_s']:g} s",
         f"- {summary['runs_done']} of {summary['runs_total']} runs "
         f"({sw['runs_per_controller']} per controller, seed {sw['seed']}); controllers "
-        f"designed on the {'nominal' if sw['design'] == 'nominal' else 'sampled'} robot",
+        f"designed on the {'nominal' if sw['design'] == 'nominal' else 'sampled'} robot; "
+        f"backend `{summary['backend']}`",
         "- varied: " + (", ".join(f"`{p}` {json.dumps(d)}" for p, d in sw["vary"].items())
                         or "nothing"),
         f"- success: {crit}",
