@@ -123,8 +123,6 @@ class Scenario:
         """The same scenario on another plant model."""
         if model not in MODELS:
             raise BallbotInputError(f"unknown model '{model}' (allowed: {', '.join(MODELS)})")
-        from dataclasses import replace
-
         return replace(self, model=model)
 
 
