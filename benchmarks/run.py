@@ -15,8 +15,12 @@ pitch, 10 s, 1 ms integration steps, 15 ms control):
 * ``fast-rk4`` (``simulate_fast``: the whole call and the compiled loop alone), ``fast-rk45``;
 * ``batch-N``: ``simulate_batch`` with N rollouts (random initial tilts and yaw) on all cores,
   and on one thread;
-* ``mujoco``: MuJoCo stepped from Python (1 ms, RK4) with the compiled controller, on an MJCF
-  model of the same robot, when ``mujoco`` is importable (see ``mujoco_model``).
+* ``mujoco RK4``, ``mujoco Euler``: MuJoCo stepped from Python (1 ms; RK4, and MuJoCo's default
+  semi-implicit Euler) under the compiled controller, on the equivalent MuJoCo model of
+  :mod:`ballbot.crosscheck`, when ``mujoco`` is importable (``pip install
+  "ballbot[crosscheck]"``). That model has no friction laws, so these rows run in the
+  frictionless block (Pham's robot as published), with the largest state difference from the
+  fast path's trajectory over the run.
 
 For each: the real-time factor (simulated time / wall time, per rollout), rollout-steps per second
 (a rollout-step is 1 ms of one rollout, whatever the integrator does inside) and the ratio to the
@@ -134,112 +138,33 @@ def reference_path(s: dict[str, Any], t_final: float) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- MuJoCo
-def mujoco_model(robot: Any) -> str:
-    """MJCF of the ballbot: a sphere rolling on a plane, the body on a ball joint at its centre.
+MUJOCO_INTEGRATORS = ("RK4", "Euler")
+"""RK4: the integrator of the fast path; Euler (semi-implicit): MuJoCo's default, its fastest."""
 
-    Equivalences and where they stop: the drive torque T (body axes) acts on the ball joint's
-    three rotational DOFs (the ball's rotation relative to the body, in body axes) as -T on the
-    body and +T on the ball; the wheels' inertia K = I_a W^T W is the ball joint's armature when
-    K is diagonal (it is for Pham's symmetric three-wheel drive: diag(a, a, b)), set per DOF
-    after compilation; rolling without slip and no spin about the vertical are soft contact
-    constraints (high sliding and torsional friction, condim 6), so the ball slips and spins a
-    little where the derived model holds it exactly; the friction laws of the derived model
-    (viscous plus tanh-smoothed Coulomb at both contacts) have no MuJoCo counterpart, so this
-    model is the frictionless robot (Pham's as published).
+
+def mujoco_path(s: dict[str, Any], t_final: float, repeats: int) -> dict[str, Any]:
+    """MuJoCo stepped from Python under the compiled controller (``ballbot.crosscheck``).
+
+    One result per integrator of :data:`MUJOCO_INTEGRATORS`, each the best of ``repeats``
+    timings of the stepping loop alone (the model compiles outside it), or why it is skipped.
     """
-    b, k = robot.body, robot.ball
-    j = b.inertia_tensor
-    return f"""
-<mujoco model="ballbot">
-  <option timestep="{STEP}" integrator="RK4" gravity="0 0 {-robot.gravity}"/>
-  <worldbody>
-    <geom name="floor" type="plane" size="0 0 1" condim="6" friction="2 0.05 0.001"/>
-    <body name="ball" pos="0 0 {k.radius}">
-      <freejoint name="ball_free"/>
-      <inertial pos="0 0 0" mass="{k.mass}" diaginertia="{k.inertia} {k.inertia} {k.inertia}"/>
-      <geom name="ball_geom" type="sphere" size="{k.radius}" condim="6" friction="2 0.05 0.001"
-            solref="0.002 1" solimp="0.99 0.999 0.001"/>
-      <body name="body" pos="0 0 0">
-        <joint name="tilt" type="ball"/>
-        <inertial pos="0 0 {b.com_height}" mass="{b.mass}"
-                  fullinertia="{j[0, 0]} {j[1, 1]} {j[2, 2]} {j[0, 1]} {j[0, 2]} {j[1, 2]}"/>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
+    from ballbot.crosscheck import MujocoBallbot, simulate_mujoco
+    from ballbot.errors import BallbotInputError
 
-
-def mujoco_path(s: dict[str, Any], t_final: float) -> dict[str, Any]:
-    """MuJoCo stepped from Python with the compiled controller; skipped without mujoco."""
     try:
-        import mujoco
-    except ImportError:
-        return {"skipped": "mujoco is not installed (pip install mujoco to include it)"}
-    from ballbot.fastsim import load_kernel, to_linear_controller
-
-    robot = s["robot"]
-    if not robot.friction.is_frictionless:
-        return {"skipped": "the MJCF model is frictionless (see mujoco_model)"}
-    plant = s["plant"]
-    model = mujoco.MjModel.from_xml_string(mujoco_model(robot))
-    data = mujoco.MjData(model)
-    kmat = plant.parameters[12:18]
-    dof = model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "tilt")]
-    if np.max(np.abs(kmat[3:])) > 1e-12 * np.max(np.abs(kmat[:3])):
-        return {"skipped": "wheel inertia K is not diagonal: no MuJoCo armature equivalent"}
-    model.dof_armature[dof:dof + 3] = kmat[:3]
-    body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "body")
-    lti = to_linear_controller(s["controller"])
-    a = lti.arrays()
-    kernel = load_kernel(plant.options)
-    wt = plant.wheel_speed_matrix.T
-    dt_steps = round(s["dt"] / STEP)
-    n_steps = round(t_final / STEP)
-
-    def state() -> np.ndarray:
-        q = data.xquat[body_id]  # body orientation, world frame (w, x, y, z)
-        w, x, y, z = q
-        rot = np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-        theta = -math.asin(max(-1.0, min(1.0, rot[2, 0])))
-        phi = math.atan2(rot[2, 1], rot[2, 2])
-        psi = math.atan2(rot[1, 0], rot[0, 0])
-        vel = np.zeros(6)
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, body_id, vel, 0)
-        omega = vel[:3]  # world-frame angular velocity of the body
-        ct, st, cs, ss = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
-        # omega = psi_dot z + theta_dot Rz(psi) y + phi_dot Rz(psi) Ry(theta) x
-        e = np.array([[ct * cs, -ss, 0.0], [ct * ss, cs, 0.0], [-st, 0.0, 1.0]])
-        phi_d, theta_d, psi_d = np.linalg.solve(e, omega)
-        return np.array([data.qpos[0], data.qpos[1], phi, theta, psi, data.qvel[0],
-                         data.qvel[1], phi_d, theta_d, psi_d])
-
-    def run() -> np.ndarray:
-        mujoco.mj_resetData(model, data)
-        # the initial tilt: body orientation relative to the ball = Ry(theta) Rx(phi)
-        quat = np.zeros(4)
-        mujoco.mju_euler2Quat(quat, np.array([s["x0"][2], s["x0"][3], 0.0]), "XYZ")
-        data.qpos[7:11] = quat
-        mujoco.mj_forward(model, data)
-        xc = np.zeros(lti.n_c)
-        w_, xh, dxc = np.empty(lti.n_w), np.empty(max(lti.n_c, 1)), np.empty(max(lti.n_c, 1))
-        u = np.zeros((2, lti.n_u))
-        r = np.zeros(6)
-        for k in range(n_steps):
-            if k % dt_steps == 0:
-                kernel.controller_update(k == 0, state(), r, xc, a["c_ad"], a["c_b"], a["c_c"],
-                                         a["c_d"], a["c_u0"], a["c_umax"], a["c_aw"],
-                                         a["c_xc0"], a["c_x0"], a["c_flags"], a["c_pair"], w_,
-                                         xh, dxc, u[0], u[1])
-                data.qfrc_applied[dof:dof + 3] = -(wt @ u[1])
-            mujoco.mj_step(model, data)
-        return state()
-
-    wall, x_end = _best(run, 2)
-    return {"wall_s": wall, "x_end": x_end}
+        out: dict[str, Any] = {}
+        for integrator in MUJOCO_INTEGRATORS:
+            sim = MujocoBallbot(s["robot"], timestep=STEP, integrator=integrator)
+            best: Any = None
+            for _ in range(repeats):
+                res = simulate_mujoco(s["robot"], s["controller"], x0=s["x0"], t_final=t_final,
+                                      compiled=True, sim=sim)
+                if best is None or res.settings["wall_s"] < best.settings["wall_s"]:
+                    best = res
+            out[integrator] = best
+        return out
+    except (ImportError, BallbotInputError) as exc:  # no mujoco, no numba, or friction
+        return {"skipped": str(exc)}
 
 
 # --------------------------------------------------------------------------- processes
@@ -358,14 +283,23 @@ def main(argv: list[str] | None = None) -> int:
                            for _ in range(max(1, args.repeats // 2)))
                 add(f"batch N={n}, {threads} thread{'s' if threads > 1 else ''}" + tag, wall,
                     T_FINAL, rollouts=n)
-        if not friction:
-            mj = mujoco_path(s, T_FINAL)
+        if not friction:  # the MuJoCo model is the frictionless robot (ballbot.crosscheck)
+            mj = mujoco_path(s, T_FINAL, max(2, args.repeats // 2))
             if "skipped" in mj:
                 rows.append({"path": "mujoco (Python stepping, compiled controller)" + tag,
                              "skipped": mj["skipped"]})
-            else:
-                add("mujoco (Python stepping, compiled controller)" + tag, mj["wall_s"], T_FINAL,
-                    max_abs_diff_vs_fast=float(np.max(np.abs(mj["x_end"] - fast.states[-1]))))
+            for integrator, res in mj.items():
+                if integrator == "skipped":
+                    continue
+                m = min(res.states.shape[0], fast.states.shape[0])  # shorter if it fell
+                diff = np.abs(res.states[:m] - fast.states[:m])
+                add(f"mujoco {integrator}, Python stepping, compiled controller" + tag,
+                    res.settings["wall_s"], T_FINAL, status=res.status,
+                    mujoco_version=res.settings["mujoco_version"],
+                    max_abs_state_diff_vs_fast=float(diff.max()),
+                    max_abs_diff_vs_fast_position_m=float(diff[:, 0:2].max()),
+                    max_abs_diff_vs_fast_angles_rad=float(diff[:, 2:5].max()),
+                    max_abs_diff_vs_fast_rates=float(diff[:, 5:].max()))
 
     ref_rate = rows[0]["rollout_steps_per_s"]
     for r in rows:
@@ -381,6 +315,7 @@ def main(argv: list[str] | None = None) -> int:
                      "friction": FRICTION},
         "results": rows,
     }
+    report["single_rollout_vs_mujoco"] = _vs_mujoco(rows)
     if not args.quick:
         report["jit"] = jit_times()
         report["cli"] = cli_times()
@@ -400,9 +335,24 @@ def _print(report: dict[str, Any]) -> None:
             continue
         print(f"{r['path']:<62} {r['real_time_factor']:>10.1f} "
               f"{r['rollout_steps_per_s']:>12.3g} {r['ratio_to_reference']:>9.1f}")
-    for key in ("jit", "cli"):
-        if key in report:
+        if "max_abs_state_diff_vs_fast" in r:
+            print(f"{'':<4}vs fast rk4: max |dx| {r['max_abs_diff_vs_fast_position_m']:.1e} m, "
+                  f"{r['max_abs_diff_vs_fast_angles_rad']:.1e} rad, "
+                  f"{r['max_abs_diff_vs_fast_rates']:.1e} rad/s or m/s; status {r['status']}")
+    for key in ("single_rollout_vs_mujoco", "jit", "cli"):
+        if report.get(key):
             print(f"{key}: {json.dumps(report[key])}")
+
+
+def _vs_mujoco(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Single-rollout fast-path rates over the fastest MuJoCo row of the run (the issue's
+    target: >= 10); empty when MuJoCo did not run."""
+    mj = [r["rollout_steps_per_s"] for r in rows
+          if r["path"].startswith("mujoco") and "rollout_steps_per_s" in r]
+    if not mj:
+        return {}
+    return {r["path"]: r["rollout_steps_per_s"] / max(mj) for r in rows
+            if r["path"].startswith("fast ") and r.get("rollouts") == 1}
 
 
 if __name__ == "__main__":
