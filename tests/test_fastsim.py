@@ -135,6 +135,76 @@ def test_missing_numba_says_how_to_install(monkeypatch):
         require_numba()
 
 
+# --------------------------------------------------------------------------- printed order
+def _plain(source, namespace):
+    """Run printed kernel functions as plain Python (the decorator a no-op)."""
+    ns = dict(namespace, njit=lambda **kw: (lambda f: f))
+    exec("from math import cos, sin, sqrt, tan, tanh\n" + source, ns)
+    return ns
+
+
+def test_scheduled_code_computes_bitwise_the_generated_code(rough_pham):
+    """rhs_one (critical path first) and rk4_step_one (4 stages interleaved) only reorder the
+    generated statements: as plain Python they give bitwise the generated rhs and its RK4 step
+    (the arithmetic of run_block_rk4), and so do the compiled functions."""
+    from ballbot.fastsim import compiled
+    from ballbot.fastsim.schedule import rk4_step_source
+    from ballbot.models import threed
+
+    plant = Ballbot3D(rough_pham)
+    opts = plant.options
+    gen = threed.numeric_module(opts)
+    text = compiled._model_module_text(opts)[1]
+    rhs = compiled._Rhs(compiled._function(text, "rhs"), len(threed.PARAMETER_NAMES))
+    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, opts.n_x, compiled._JIT_LINE)
+    ns = _plain(rhs.prepare_source() + compiled.rhs_one_source(rhs) + step_src, {})
+    kernel = compiled.load_kernel(opts)
+    p = np.ascontiguousarray(plant.parameters, dtype=float)
+    px = np.empty(kernel.N_PX)
+    ns["prepare_parameters"](p, px)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        x = rng.normal(size=opts.n_x) * 0.5
+        x[5:] *= 0.05  # velocities where the smoothed Coulomb terms are not saturated
+        T, Q = rng.normal(size=3), np.zeros(opts.n_q)
+        h = 1e-3
+        dx = np.empty(opts.n_x)
+        ns["rhs_one"](x, T, Q, px, dx)
+        assert np.array_equal(dx, np.asarray(gen.rhs(x, T, Q, p), dtype=float))
+        ks, xt = [], x
+        for c in (0.5 * h, 0.5 * h, h, None):  # the template's RK4 step, statement by statement
+            k = np.asarray(gen.rhs(xt, T, Q, p), dtype=float)
+            ks.append(k)
+            if c is not None:
+                xt = np.array([x[i] + c * k[i] for i in range(opts.n_x)])
+        k1, k2, k3, k4 = ks
+        h6 = h / 6.0
+        want = np.array([x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                         for i in range(opts.n_x)])
+        xn, xk = np.empty(opts.n_x), np.empty(opts.n_x)
+        ns["rk4_step_one"](x, T, Q, px, h, 0.5 * h, h6, xn)
+        assert np.array_equal(xn, want)
+        kernel.rk4_step_one(x, T, Q, px, h, 0.5 * h, h6, xk)  # compiled: IEEE-strict
+        assert np.array_equal(xk, want)
+        kernel.rhs_one(x, T, Q, px, dx)
+        assert np.array_equal(dx, k1)
+
+
+def test_kernel_key_covers_the_scheduler(tmp_path, monkeypatch):
+    """A changed scheduler gives a new kernel key (no stale cached kernel)."""
+    from ballbot.fastsim import compiled
+
+    before = compiled._generator_digest()
+    changed = tmp_path / "schedule.py"
+    changed.write_bytes(compiled._SCHEDULE.read_bytes() + b"\n# changed\n")
+    monkeypatch.setattr(compiled, "_SCHEDULE", changed)
+    compiled._generator_digest.cache_clear()
+    try:
+        assert compiled._generator_digest() != before
+    finally:
+        compiled._generator_digest.cache_clear()
+
+
 # --------------------------------------------------------------------------- vs reference
 @pytest.mark.parametrize("name, t_final", [("pham-balance", 10.0), ("pham-impulse", 16.0)])
 def test_rk4_equals_reference(name, t_final):

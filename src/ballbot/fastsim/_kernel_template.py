@@ -45,6 +45,16 @@ def rhs_one(x, T, Q, p, dx):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
+def rk4_step_one(x, T, Q, p, h, hh, h6, xn):
+    """xn = one RK4 step of length h from x for one rollout, T and Q the same at all stages.
+
+    hh = 0.5 * h and h6 = h / 6.0; the arithmetic of the four rhs_one calls and the
+    combinations of run_block_rk4, printed as one scheduled straight line (bitwise the same).
+    """
+    raise NotImplementedError
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
 def rhs_lanes(x, T, Q, p, dx, W):
     """The same for LANES rollouts, lane-minor; W is scratch of W_ROWS * LANES floats."""
     raise NotImplementedError
@@ -59,6 +69,12 @@ def prepare_parameters(p, px):
 @njit(cache=True, error_model="numpy", nogil=True)
 def external_jacobians(x, p):
     """(J0, J1, Jw), each 3 x N_Q row-major, flattened into one tuple."""
+    raise NotImplementedError
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def drive_jacobian(x, p):
+    """A = d omega_rel / d q_dot, 3 x N_Q row-major, as a tuple of floats (wheel speeds)."""
     raise NotImplementedError
 # <<< model
 
@@ -92,6 +108,12 @@ _DP_P = np.array([
 ])
 
 _JIT = dict(cache=True, error_model="numpy", nogil=True)
+# For leaf functions that only read and write the arrays they are given and allocate nothing:
+# no reference counting. numba otherwise increments and decrements (atomically) the count of
+# the array arguments on each call: ~40 atomic operations in controller_update, which took it
+# from ~245 to ~410 ns per call (measured alone, with the caller's slices). Same arithmetic;
+# an allocation in such a function fails at compile time.
+_JIT_NO_RC = dict(_JIT, _nrt=False)
 
 
 # --------------------------------------------------------------------------- small pieces
@@ -145,7 +167,7 @@ def _generalized_force(x1, p1, n_d, active, d_force, d_height, d_torque, q_out):
             q_out[m] += acc_f + acc_t
 
 
-@njit(**_JIT)
+@njit(**_JIT_NO_RC)
 def controller_update(first, y, r, xc, c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, c_xc0, c_x0,
                       flags, pair, w, xh, dxc, u_cmd, u_ctl):
     """One sample of a linear controller with saturation and anti-windup.
@@ -313,7 +335,7 @@ def _margin_at(kind, s, ctx_x, ctx_t, ctx_p, ctx_q, ctx_dist, ctx_rk, scratch):
     """Fall margin cos(tilt) - cos(fall) at a point of the current step.
 
     kind 0: the RK4 step of length s from ctx_x; kind 1: the RK45 dense output at time s
-    (ctx_rk holds [t_old, h, K (7 x N_X), y_old]).
+    (ctx_rk holds [t_old, h, K (7 x n), y_old], n the length of the integrated state).
     """
     out = scratch[0]
     if kind == 0:
@@ -361,7 +383,12 @@ def _rk4_one(x, h, T1, p1, qbuf, dist, scratch, out):
 
 @njit(**_JIT)
 def _dense(rk, t, out):
-    """RK45 dense output (scipy's RkDenseOutput with Q = K^T P) at time t."""
+    """RK45 dense output (scipy's RkDenseOutput with Q = K^T P) at time t.
+
+    ``rk = [t_old, h, K (7 x n), y_old]`` with n = len(out) (N_X, or N_X + wheels when the
+    wheel angles are integrated with the plant).
+    """
+    n = out.shape[0]
     t_old = rk[0]
     h = rk[1]
     xx = (t - t_old) / h
@@ -369,18 +396,18 @@ def _dense(rk, t, out):
     p2 = p1 * xx
     p3 = p2 * xx
     p4 = p3 * xx
-    for i in range(N_X):
+    for i in range(n):
         q0 = 0.0
         q1 = 0.0
         q2 = 0.0
         q3 = 0.0
         for s in range(7):
-            kv = rk[2 + s * N_X + i]
+            kv = rk[2 + s * n + i]
             q0 += kv * _DP_P[s, 0]
             q1 += kv * _DP_P[s, 1]
             q2 += kv * _DP_P[s, 2]
             q3 += kv * _DP_P[s, 3]
-        out[i] = h * (q0 * p1 + q1 * p2 + q2 * p3 + q3 * p4) + rk[2 + 7 * N_X + i]
+        out[i] = h * (q0 * p1 + q1 * p2 + q2 * p3 + q3 * p4) + rk[2 + 7 * n + i]
 
 
 @njit(**_JIT)
@@ -397,6 +424,278 @@ def _lane_forces(L, x, lane_dist, runs, pr, d_n, act, d_force, d_height, d_torqu
                 Q[m * L + j] = q1[m]
 
 
+# --------------------------------------------------------------------------- sensors and delay
+# The real-robot effects of ballbot.simulation.simulate (its _Hardware) that the compiled loop
+# has: wheel angles integrated with the plant, the sensor model of ballbot.sensors.SensorSuite
+# and the computation delay. ballbot.fastsim.sensors fills the per-run tables ``hw``:
+#   hw = (h_int (N, 9), h_real (N, 9), h_J (N, 3, n_u), h_noise (N, S, 6), o_sig (N_rec, R,
+#         N_Y + 4 n_u + 1), o_nsamp (N,))
+# Columns of h_int: the run has hardware (wheel angles, signals), a sensor model, planar
+# kinematics, exact wheel speeds, measurement delay, computation delay, IMU angle noise, IMU rate
+# noise, a quantising encoder. Columns of h_real: IMU angle bias (3), rate bias (3), count q,
+# sample period, ball radius.
+H_AUG, H_SENS, H_PLANAR, H_EXACT, H_MDELAY, H_CDELAY, H_NA, H_NR, H_COUNTS = range(9)
+R_ABIAS, R_RBIAS, R_Q, R_DT, R_RADIUS = 0, 3, 6, 7, 8
+
+
+@njit(**_JIT_NO_RC)
+def _wheel_speeds(x1, p1, wt1, out):
+    """out = W (A(q) q_dot): Ballbot3D.wheel_speeds, the wheel speeds relative to the body.
+
+    ``wt1`` is W^T (3, n_u); the sums run in the order of the two matrix products.
+    """
+    jac = drive_jacobian(x1, p1)
+    o0 = 0.0
+    o1 = 0.0
+    o2 = 0.0
+    for m in range(N_Q):
+        v = x1[5 + m] if m < 5 else x1[11]  # q_dot: x[5:10], and the spin rate x[11]
+        o0 += jac[m] * v
+        o1 += jac[N_Q + m] * v
+        o2 += jac[2 * N_Q + m] * v
+    for i in range(out.shape[0]):
+        out[i] = wt1[0, i] * o0 + wt1[1, i] * o1 + wt1[2, i] * o2
+
+
+@njit(**_JIT_NO_RC)
+def _wheel_lanes(L, x, aug, alive, runs, pr, wt, x1, out):
+    """Wheel speeds (out[j]) of the lanes with wheel angles, from the lane-minor state x."""
+    for j in range(L):
+        if aug[j] and alive[j]:
+            for i in range(N_X):
+                x1[i] = x[i * L + j]
+            _wheel_speeds(x1, pr[runs[j]], wt[runs[j]], out[j])
+
+
+@njit(**_JIT_NO_RC)
+def _rk4_wheels(x, h, p1, wt1, scratch, zw):
+    """Advance the wheel angles zw over the RK4 step of length h from x that _rk4_one just took.
+
+    Its stages k1..k3 are still in scratch[1:4]; the stage states are rebuilt with the same
+    arithmetic, so zw is what the augmented step of the reference gives. scratch[0] and [4]
+    (the margin and k4, no longer needed) hold the stage speeds and their running sum, added
+    in the order of w1 + 2 w2 + 2 w3 + w4.
+    """
+    n_u = zw.shape[0]
+    w = scratch[0, :n_u]
+    acc = scratch[4, :n_u]
+    xt = scratch[5]
+    hh = 0.5 * h
+    _wheel_speeds(x, p1, wt1, acc)
+    for i in range(N_X):
+        xt[i] = x[i] + hh * scratch[1, i]
+    _wheel_speeds(xt, p1, wt1, w)
+    for i in range(n_u):
+        acc[i] = acc[i] + 2.0 * w[i]
+    for i in range(N_X):
+        xt[i] = x[i] + hh * scratch[2, i]
+    _wheel_speeds(xt, p1, wt1, w)
+    for i in range(n_u):
+        acc[i] = acc[i] + 2.0 * w[i]
+    for i in range(N_X):
+        xt[i] = x[i] + h * scratch[3, i]
+    _wheel_speeds(xt, p1, wt1, w)
+    h6 = h / 6.0
+    for i in range(n_u):
+        zw[i] = zw[i] + h6 * (acc[i] + w[i])
+
+
+@njit(**_JIT)
+def _hw_alloc(L, n_u, runs, h_int, hw_on):
+    """Per-lane memory of the wheel angles, sensors and delays (empty unless hw_on).
+
+    ``(zw, zwn, wk, angles, position, encoder, speeds, true speeds, measurement ring,
+    measurement, command ring, clipped ring, limited, samples)``: wheel angles now and after the
+    step, wheel speeds at the 4 RK4 stages, the estimator's last IMU angles, position estimate,
+    encoder readings and wheel-speed estimates, the true wheel speeds at the last sample, the
+    last d_m + 1 measurements, what the controller received, the last d_c + 1 commands and
+    their clip flags, the limit flag of the held command, and samples taken.
+    """
+    dm = 0
+    dc = 0
+    if hw_on:
+        for j in range(L):
+            dm = max(dm, h_int[runs[j], H_MDELAY])
+            dc = max(dc, h_int[runs[j], H_CDELAY])
+    n = L if hw_on else 0
+    return (np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, 3)),
+            np.zeros((n, 2)), np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, n_u)),
+            np.zeros((n, dm + 1, N_Y)), np.zeros((n, N_Y)), np.zeros((n, dc + 1, n_u)),
+            np.zeros((n, dc + 1), dtype=np.bool_), np.zeros(n, dtype=np.bool_),
+            np.zeros(n, dtype=np.int64))
+
+
+@njit(**_JIT_NO_RC)
+def _omega_world(ph, th, ps, planar, v0, v1, v2, w0, w1, w2):
+    """The first two entries of R v + E w (ballbot.sensors._world_maps; R = E = I if planar).
+
+    R = Rz(psi) Ry(theta) Rx(phi) and E the Euler-rate matrix, written as
+    ballbot.models.newton_euler.rotation and euler_rate_matrix write them.
+    """
+    if planar:
+        return v0 + w0, v1 + w1
+    cf = math.cos(ph)
+    sf = math.sin(ph)
+    ct = math.cos(th)
+    st = math.sin(th)
+    cp = math.cos(ps)
+    sp = math.sin(ps)
+    r0 = cp * ct * v0 + (cp * st * sf - sp * cf) * v1 + (cp * st * cf + sp * sf) * v2
+    r1 = sp * ct * v0 + (sp * st * sf + cp * cf) * v1 + (sp * st * cf - cp * sf) * v2
+    e0 = cp * ct * w0 + (-sp) * w1 + 0.0 * w2
+    e1 = sp * ct * w0 + cp * w1 + 0.0 * w2
+    return r0 + e0, r1 + e1
+
+
+@njit(**_JIT_NO_RC)
+def _hw_measure(j, r, x1, wa, p1, wt1, x0s, hw, mem):
+    """Take a controller sample of lane j (run r): mem[9][j] is what the controller receives.
+
+    As ballbot.sensors.SensorSuite.measure, in its order of operations: IMU angles and rates
+    with bias and the pre-drawn noise of this sample, encoders ``floor(angle / q) q``, wheel
+    speeds (backward difference, zero at the first sample, or exact), ball velocity through
+    pinv(W), odometry by the midpoint rule, then the measurement delay. Without a sensor model
+    the controller receives the true state. Also keeps the true wheel speeds (mem[7][j]).
+    """
+    h_int = hw[0]
+    hr = hw[1][r]
+    jm = hw[2][r]
+    prev_ang = mem[3][j]
+    pos = mem[4][j]
+    enc = mem[5][j]
+    spd = mem[6][j]
+    wtrue = mem[7][j]
+    ring = mem[8][j]
+    meas = mem[9][j]
+    nsamp = mem[13]
+    k = nsamp[j]
+    nsamp[j] = k + 1
+    _wheel_speeds(x1, p1, wt1, wtrue)
+    if not h_int[r, H_SENS]:
+        for i in range(N_Y):
+            meas[i] = x1[i]
+        return
+    ph = x1[I_PHI] + hr[R_ABIAS]
+    th = x1[I_PHI + 1] + hr[R_ABIAS + 1]
+    ps = x1[I_PHI + 2] + hr[R_ABIAS + 2]
+    pd = x1[I_PSID - 2] + hr[R_RBIAS]
+    td = x1[I_PSID - 1] + hr[R_RBIAS + 1]
+    sd = x1[I_PSID] + hr[R_RBIAS + 2]
+    if h_int[r, H_NA]:
+        noise = hw[3][r, k]
+        ph = ph + noise[0]
+        th = th + noise[1]
+        ps = ps + noise[2]
+    if h_int[r, H_NR]:
+        noise = hw[3][r, k]
+        pd = pd + noise[3]
+        td = td + noise[4]
+        sd = sd + noise[5]
+    q = hr[R_Q]
+    dt = hr[R_DT]
+    rad = hr[R_RADIUS]
+    planar = h_int[r, H_PLANAR] != 0
+    # encoder increments over the sample: pinv(W) of them for the odometry
+    j0 = 0.0
+    j1 = 0.0
+    j2 = 0.0
+    n_u = enc.shape[0]
+    for i in range(n_u):
+        e = math.floor(wa[i] / q) * q if h_int[r, H_COUNTS] else wa[i]
+        d = e - enc[i]
+        enc[i] = e
+        if h_int[r, H_EXACT]:
+            spd[i] = wtrue[i]
+        elif k == 0:
+            spd[i] = 0.0
+        else:
+            spd[i] = d / dt
+        j0 += jm[0, i] * d
+        j1 += jm[1, i] * d
+        j2 += jm[2, i] * d
+    o0 = 0.0
+    o1 = 0.0
+    o2 = 0.0
+    for i in range(n_u):
+        o0 += jm[0, i] * spd[i]
+        o1 += jm[1, i] * spd[i]
+        o2 += jm[2, i] * spd[i]
+    b0, b1 = _omega_world(ph, th, ps, planar, o0, o1, o2, pd, td, sd)
+    if k == 0:
+        pos[0] = x0s[r, 0]
+        pos[1] = x0s[r, 1]
+    else:
+        d0, d1 = _omega_world(0.5 * (ph + prev_ang[0]), 0.5 * (th + prev_ang[1]),
+                              0.5 * (ps + prev_ang[2]), planar, j0, j1, j2,
+                              ph - prev_ang[0], th - prev_ang[1], ps - prev_ang[2])
+        pos[0] = pos[0] + rad * d1
+        pos[1] = pos[1] + rad * (-d0)
+    prev_ang[0] = ph
+    prev_ang[1] = th
+    prev_ang[2] = ps
+    dm = h_int[r, H_MDELAY]
+    row = ring[k % (dm + 1)]
+    row[0] = pos[0]
+    row[1] = pos[1]
+    row[2] = ph
+    row[3] = th
+    row[4] = ps
+    row[5] = rad * b1
+    row[6] = rad * (-b0)
+    row[7] = pd
+    row[8] = td
+    row[9] = sd
+    src = ring[max(0, k - dm) % (dm + 1)]
+    for i in range(N_Y):
+        meas[i] = src[i]
+
+
+@njit(**_JIT_NO_RC)
+def _hw_apply(j, r, u_ctl, u_app, hw, mem):
+    """Computation delay of lane j: the clipped command u_app joins the queue and u_app becomes
+    the command of d samples ago (zeros before the first one arrives), as simulate's
+    _Hardware.apply; mem[12][j] is its clip flag (u != the controller's output)."""
+    d = hw[0][r, H_CDELAY]
+    ring = mem[10][j]
+    clip = mem[11][j]
+    k = mem[13][j] - 1
+    slot = k % (d + 1)
+    clipped = False
+    for i in range(u_app.shape[0]):
+        ring[slot, i] = u_app[i]
+        if u_app[i] != u_ctl[i]:
+            clipped = True
+    clip[slot] = clipped
+    if k >= d:
+        src = (k - d) % (d + 1)
+        for i in range(u_app.shape[0]):
+            u_app[i] = ring[src, i]
+        mem[12][j] = clip[src]
+    else:
+        for i in range(u_app.shape[0]):
+            u_app[i] = 0.0
+        mem[12][j] = False
+
+
+@njit(**_JIT_NO_RC)
+def _hw_record(rec_off, r, row, j, wa, speeds, mem, o_sig):
+    """Signals of a recorded row: what the controller received, wheel angles and speeds at the
+    row, the encoder readings and wheel-speed estimates of the last sample, the limit flag."""
+    q = rec_off[r]
+    if q < 0 or row >= o_sig.shape[1]:
+        return
+    n_u = wa.shape[0]
+    out = o_sig[q, row]
+    for i in range(N_Y):
+        out[i] = mem[9][j, i]
+    for i in range(n_u):
+        out[N_Y + i] = wa[i]
+        out[N_Y + n_u + i] = speeds[i]
+        out[N_Y + 2 * n_u + i] = mem[6][j, i]
+        out[N_Y + 3 * n_u + i] = mem[5][j, i]
+    out[N_Y + 4 * n_u] = 1.0 if mem[12][j] else 0.0
+
+
 # --------------------------------------------------------------------------- fixed-step RK4
 @njit(**_JIT)
 def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, rec_off,
@@ -404,8 +703,12 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                   c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, c_xc0, c_x0, c_flags, c_pair,
                   d_n, d_start, d_end, d_force, d_height, d_torque,
                   o_status, o_tend, o_xend, o_cmin, o_umax, o_nsteps, o_nrows,
-                  record, o_t, o_x, o_u, o_uc):
-    """Integrate one block of L rollouts over intervals [i0, i1) of the time grid (RK4)."""
+                  record, o_t, o_x, o_u, o_uc, hw_on, hw):
+    """Integrate one block of L rollouts over intervals [i0, i1) of the time grid (RK4).
+
+    ``hw_on``: some run has wheel angles, sensors or a delay (``hw``: see _hw_alloc); without
+    it none of that work is done.
+    """
     n_x = N_X
     n_u = wt.shape[2]
     n_c = c_ad.shape[1]
@@ -446,9 +749,15 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
     q1 = np.empty(N_Q)
     t1 = np.empty(3)
     scratch = np.empty((6, n_x))
+    mem = _hw_alloc(L, n_u, runs, hw[0], hw_on)
+    zw = mem[0]
+    zwn = mem[1]
+    wk = mem[2]
+    aug = np.zeros(L, dtype=np.bool_)
     n_alive = 0
     for j in range(L):
         r = runs[j]
+        aug[j] = hw_on and hw[0][r, H_AUG] != 0
         prepare_parameters(pr[r], pxl[j])
         for i in range(N_PX):
             p[i * L + j] = pxl[j, i]
@@ -462,15 +771,23 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
         if cmin[j] - cos_fall[r] < 0.0:
             # Already beyond the limit: one controller sample, then stop (as simulate).
             first = i1 > i0  # True, as a run-time bool: one compiled signature for both calls
-            ok = controller_update(first, xs[j, :N_Y], refs[i0], xc[j, :n_c], c_ad[r], c_b[r],
+            yv = xs[j, :N_Y]
+            if aug[j]:
+                _hw_measure(j, r, xs[j], zw[j], pr[r], wt[r], x0s, hw, mem)
+                yv = mem[9][j]
+            ok = controller_update(first, yv, refs[i0], xc[j, :n_c], c_ad[r], c_b[r],
                                    c_c[r], c_d[r], c_u0[r], c_umax[r], c_aw[r], c_xc0[r],
                                    c_x0[r], c_flags[r], c_pair[r], wbuf, xhb, dxc, u_cmd[j],
                                    u_ctl[j])
             for i in range(n_u):
                 u_app[j, i] = min(max(u_ctl[j, i], -lim[r, i]), lim[r, i]) if ok else 0.0
+            if aug[j]:
+                _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
             if record:
                 _record(rec_off, r, nrows[j], 0.0, xs[j], u_app[j], u_cmd[j], o_t, o_x, o_u,
                         o_uc)
+                if aug[j]:
+                    _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
             nrows[j] = 1
             last_t[j] = 0.0
             status[j] = FELL
@@ -487,7 +804,11 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             if not alive[j]:
                 continue
             r = runs[j]
-            ok = controller_update(k == i0, xs[j, :N_Y], refs[k], xc[j, :n_c], c_ad[r], c_b[r],
+            yv = xs[j, :N_Y]
+            if aug[j]:
+                _hw_measure(j, r, xs[j], zw[j], pr[r], wt[r], x0s, hw, mem)
+                yv = mem[9][j]
+            ok = controller_update(k == i0, yv, refs[k], xc[j, :n_c], c_ad[r], c_b[r],
                                    c_c[r], c_d[r], c_u0[r], c_umax[r], c_aw[r], c_xc0[r],
                                    c_x0[r], c_flags[r], c_pair[r], wbuf, xhb, dxc, u_cmd[j],
                                    u_ctl[j])
@@ -495,6 +816,8 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                 if record:
                     _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_cmd[j], o_t, o_x, o_u,
                             o_uc)
+                    if aug[j]:
+                        _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
                 nrows[j] += 1
                 last_t[j] = t_k
                 status[j] = FAILED
@@ -506,6 +829,9 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                 continue
             for i in range(n_u):
                 u_app[j, i] = min(max(u_ctl[j, i], -lim[r, i]), lim[r, i])
+            if aug[j]:
+                _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
+            for i in range(n_u):
                 umax[j] = max(umax[j], abs(u_app[j, i]))
             for a in range(3):
                 acc = 0.0
@@ -515,6 +841,8 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             if record:
                 _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_cmd[j], o_t, o_x, o_u,
                         o_uc)
+                if aug[j]:
+                    _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
             nrows[j] += 1
             last_t[j] = t_k
         for g in range(iseg0[k], iseg1[k]):
@@ -542,59 +870,78 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                 t = s0 + s * h
                 h_i = (s1 - t) if s == n_sub - 1 else h
                 hh = 0.5 * h_i
-                if has_d:
-                    _lane_forces(L, x, lane_dist, runs, pr, d_n, act, d_force, d_height,
-                                 d_torque, x1, q1, Q)
-                if L == 1:
-                    rhs_one(x, T, Q, p, k1)
-                else:
-                    rhs_lanes(x, T, Q, p, k1, W)
-                if L == 1:  # a fixed trip count: unrolled
-                    for i in range(N_X):
-                        xt[i] = x[i] + hh * k1[i]
-                else:
-                    for i in range(n_x * L):
-                        xt[i] = x[i] + hh * k1[i]
-                if has_d:
-                    _lane_forces(L, xt, lane_dist, runs, pr, d_n, act, d_force, d_height,
-                                 d_torque, x1, q1, Q)
-                if L == 1:
-                    rhs_one(xt, T, Q, p, k2)
-                else:
-                    rhs_lanes(xt, T, Q, p, k2, W)
-                if L == 1:  # a fixed trip count: unrolled
-                    for i in range(N_X):
-                        xt[i] = x[i] + hh * k2[i]
-                else:
-                    for i in range(n_x * L):
-                        xt[i] = x[i] + hh * k2[i]
-                if has_d:
-                    _lane_forces(L, xt, lane_dist, runs, pr, d_n, act, d_force, d_height,
-                                 d_torque, x1, q1, Q)
-                if L == 1:
-                    rhs_one(xt, T, Q, p, k3)
-                else:
-                    rhs_lanes(xt, T, Q, p, k3, W)
-                if L == 1:  # a fixed trip count: unrolled
-                    for i in range(N_X):
-                        xt[i] = x[i] + h_i * k3[i]
-                else:
-                    for i in range(n_x * L):
-                        xt[i] = x[i] + h_i * k3[i]
-                if has_d:
-                    _lane_forces(L, xt, lane_dist, runs, pr, d_n, act, d_force, d_height,
-                                 d_torque, x1, q1, Q)
-                if L == 1:
-                    rhs_one(xt, T, Q, p, k4)
-                else:
-                    rhs_lanes(xt, T, Q, p, k4, W)
                 h6 = h_i / 6.0
-                if L == 1:  # a fixed trip count: unrolled
-                    for i in range(N_X):
-                        xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                if L == 1 and not (has_d or hw_on):
+                    # The four stages as one scheduled straight line: the mass matrix and
+                    # factorisation of a stage overlap the stage before (compiled/schedule.py).
+                    rk4_step_one(x, T, Q, p, h_i, hh, h6, xn)
                 else:
-                    for i in range(n_x * L):
-                        xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                    if has_d:
+                        _lane_forces(L, x, lane_dist, runs, pr, d_n, act, d_force, d_height,
+                                     d_torque, x1, q1, Q)
+                    if hw_on:
+                        _wheel_lanes(L, x, aug, alive, runs, pr, wt, x1, wk[0])
+                    if L == 1:
+                        rhs_one(x, T, Q, p, k1)
+                    else:
+                        rhs_lanes(x, T, Q, p, k1, W)
+                    if L == 1:  # a fixed trip count: unrolled
+                        for i in range(N_X):
+                            xt[i] = x[i] + hh * k1[i]
+                    else:
+                        for i in range(n_x * L):
+                            xt[i] = x[i] + hh * k1[i]
+                    if has_d:
+                        _lane_forces(L, xt, lane_dist, runs, pr, d_n, act, d_force, d_height,
+                                     d_torque, x1, q1, Q)
+                    if hw_on:
+                        _wheel_lanes(L, xt, aug, alive, runs, pr, wt, x1, wk[1])
+                    if L == 1:
+                        rhs_one(xt, T, Q, p, k2)
+                    else:
+                        rhs_lanes(xt, T, Q, p, k2, W)
+                    if L == 1:  # a fixed trip count: unrolled
+                        for i in range(N_X):
+                            xt[i] = x[i] + hh * k2[i]
+                    else:
+                        for i in range(n_x * L):
+                            xt[i] = x[i] + hh * k2[i]
+                    if has_d:
+                        _lane_forces(L, xt, lane_dist, runs, pr, d_n, act, d_force, d_height,
+                                     d_torque, x1, q1, Q)
+                    if hw_on:
+                        _wheel_lanes(L, xt, aug, alive, runs, pr, wt, x1, wk[2])
+                    if L == 1:
+                        rhs_one(xt, T, Q, p, k3)
+                    else:
+                        rhs_lanes(xt, T, Q, p, k3, W)
+                    if L == 1:  # a fixed trip count: unrolled
+                        for i in range(N_X):
+                            xt[i] = x[i] + h_i * k3[i]
+                    else:
+                        for i in range(n_x * L):
+                            xt[i] = x[i] + h_i * k3[i]
+                    if has_d:
+                        _lane_forces(L, xt, lane_dist, runs, pr, d_n, act, d_force, d_height,
+                                     d_torque, x1, q1, Q)
+                    if hw_on:
+                        _wheel_lanes(L, xt, aug, alive, runs, pr, wt, x1, wk[3])
+                    if L == 1:
+                        rhs_one(xt, T, Q, p, k4)
+                    else:
+                        rhs_lanes(xt, T, Q, p, k4, W)
+                    if L == 1:  # a fixed trip count: unrolled
+                        for i in range(N_X):
+                            xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                    else:
+                        for i in range(n_x * L):
+                            xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                if hw_on:
+                    for j in range(L):
+                        if aug[j]:
+                            for i in range(n_u):
+                                zwn[j, i] = zw[j, i] + h6 * (wk[0, j, i] + 2.0 * wk[1, j, i]
+                                                             + 2.0 * wk[2, j, i] + wk[3, j, i])
                 for j in range(L):
                     if not alive[j]:
                         continue
@@ -607,6 +954,10 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                         finite = True
                         for i in range(n_x):
                             if not math.isfinite(xn[i * L + j]):
+                                finite = False
+                    if aug[j]:  # the reference checks its augmented state
+                        for i in range(n_u):
+                            if not math.isfinite(zwn[j, i]):
                                 finite = False
                     if not finite:
                         status[j] = DIVERGED
@@ -633,9 +984,14 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                             sc = _crossing(0, 0.0, h_i, x1, t1, pxl[j], q1, dist, x1, scratch)
                             if sc < h_i:
                                 _rk4_one(x1, sc, t1, pxl[j], q1, dist, scratch, xs[j])
+                                if aug[j]:
+                                    _rk4_wheels(x1, sc, pr[r], wt[r], scratch, zw[j])
                             else:
                                 for i in range(n_x):
                                     xs[j, i] = xn[i * L + j]
+                                if aug[j]:
+                                    for i in range(n_u):
+                                        zw[j, i] = zwn[j, i]
                             cmin[j] = min(cmin[j], _cos_product(xs[j, I_PHI], xs[j, I_THETA]))
                             nsteps[j] += 1
                             status[j] = FELL
@@ -652,6 +1008,9 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                         v = xn[i * L + j]
                         xs[j, i] = v
                         x[i * L + j] = v
+                    if aug[j]:
+                        for i in range(n_u):
+                            zw[j, i] = zwn[j, i]
                     nsteps[j] += 1
     t_final = it1[i1 - 1]
     for j in range(L):
@@ -663,7 +1022,12 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             if record:
                 _record(rec_off, r, nrows[j], t_end[j], xs[j], u_app[j], u_cmd[j], o_t, o_x,
                         o_u, o_uc)
+                if aug[j]:
+                    _wheel_speeds(xs[j], pr[r], wt[r], mem[7][j])
+                    _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
             nrows[j] += 1
+        if aug[j]:
+            hw[5][r] = mem[13][j]
         o_status[r] = status[j]
         o_tend[r] = t_end[j]
         for i in range(n_x):
@@ -674,7 +1038,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
         o_nrows[r] = nrows[j]
 
 
-@njit(**_JIT)
+@njit(**_JIT_NO_RC)
 def _record(rec_off, r, row, t, x1, u1, uc1, o_t, o_x, o_u, o_uc):
     """Write one recorded row of run r (o_* are (N_rec, R, .) with run r at rec_off[r])."""
     q = rec_off[r]
@@ -699,11 +1063,22 @@ def _rms(v, n):
 
 @njit(**_JIT)
 def _deriv_checked(x1, T1, p1, dist, qbuf, dx):
-    """Derivative; False if it is not finite (the reference raises and reports 'diverged')."""
+    """Derivative; False if it is not finite (the reference raises and reports 'diverged').
+
+    With a longer dx the state is augmented by the wheel angles: their derivative is the wheel
+    speeds (simulate's _Hardware.rhs), with W^T stored after the parameters (p1[N_PX:]; not
+    in ``dist``: a larger tuple passed at every evaluation slowed the plain path by 5 %).
+    """
     _deriv_one(x1, T1, p1, dist, qbuf, dx)
     for i in range(N_X):
         if not math.isfinite(dx[i]):
             return False
+    n = dx.shape[0]
+    if n > N_X:
+        _wheel_speeds(x1, p1, p1[N_PX:].reshape((3, n - N_X)), dx[N_X:])
+        for i in range(N_X, n):
+            if not math.isfinite(dx[i]):
+                return False
     return True
 
 
@@ -714,29 +1089,47 @@ def _initial_step(t0, y0, t_bound, max_step, f0, rtol, atol, T1, p1, dist, qbuf,
     interval = abs(t_bound - t0)
     if interval == 0.0:
         return 0.0, True
-    for i in range(N_X):
+    n = y0.shape[0]
+    for i in range(n):
         tmp[i] = y0[i] / (atol + abs(y0[i]) * rtol)
-    d0 = _rms(tmp, N_X)
-    for i in range(N_X):
+    d0 = _rms(tmp, n)
+    for i in range(n):
         tmp[i] = f0[i] / (atol + abs(y0[i]) * rtol)
-    d1 = _rms(tmp, N_X)
+    d1 = _rms(tmp, n)
     if d0 < 1e-5 or d1 < 1e-5:
         h0 = 1e-6
     else:
         h0 = 0.01 * d0 / d1
     h0 = min(h0, interval)
-    for i in range(N_X):
+    for i in range(n):
         y1[i] = y0[i] + h0 * f0[i]
     if not _deriv_checked(y1, T1, p1, dist, qbuf, f1):
         return h0, False
-    for i in range(N_X):
+    for i in range(n):
         tmp[i] = (f1[i] - f0[i]) / (atol + abs(y0[i]) * rtol)
-    d2 = _rms(tmp, N_X) / h0
+    d2 = _rms(tmp, n) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
         h1 = (0.01 / max(d1, d2)) ** (1.0 / 5.0)
     return min(100.0 * h0, h1, interval, max_step), True
+
+
+@njit(**_JIT_NO_RC)
+def _dp_solution(y, ks, h, lo, hi, ynew):
+    """ynew[lo:hi]: the 5th-order solution of the Dormand-Prince step (scipy's y + h K^T B)."""
+    for i in range(lo, hi):
+        ynew[i] = y[i] + h * (ks[0][i] * _B1 + ks[2][i] * _B3 + ks[3][i] * _B4
+                              + ks[4][i] * _B5 + ks[5][i] * _B6)
+
+
+@njit(**_JIT_NO_RC)
+def _dp_scaled_error(y, ynew, ks, h, rtol, atol, lo, hi, tmp):
+    """tmp[lo:hi]: the error estimate h K^T E over scipy's scale atol + max(|y|, |ynew|) rtol."""
+    for i in range(lo, hi):
+        err = (ks[0][i] * _E1 + ks[2][i] * _E3 + ks[3][i] * _E4 + ks[4][i] * _E5
+               + ks[5][i] * _E6 + ks[6][i] * _E7) * h
+        tmp[i] = err / (atol + max(abs(y[i]), abs(ynew[i])) * rtol)
 
 
 @njit(**_JIT)
@@ -746,7 +1139,12 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
 
     Returns (status, t_stop, h_next, n_steps): status OK, FELL (y at the crossing), DIVERGED
     or FAILED (y the last finite state at t_stop). ``cm[0]``: least cos(tilt) of the steps.
+    y may be augmented by the wheel angles (longer than N_X): the error norm then covers them,
+    as in the reference's augmented ODE. The stage states are formed for the first N_X entries
+    only (no derivative depends on the wheel angles); the other loops run over N_X, then over
+    the rest: a constant trip count for the state (a runtime one cost the plain path 2 %).
     """
+    n = y.shape[0]
     f = ks[7]
     if not _deriv_checked(y, T1, p1, dist, qbuf, f):
         return DIVERGED, t0, h_hint, 0
@@ -781,6 +1179,8 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
             k0 = ks[0]
             for i in range(N_X):
                 k0[i] = f[i]
+            for i in range(N_X, n):
+                k0[i] = f[i]
             for i in range(N_X):
                 tmp[i] = y[i] + (k0[i] * _A21) * h
             if not _deriv_checked(tmp, T1, p1, dist, qbuf, ks[1]):
@@ -803,16 +1203,13 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
                                  + ks[3][i] * _A64 + ks[4][i] * _A65) * h
             if not _deriv_checked(tmp, T1, p1, dist, qbuf, ks[5]):
                 return DIVERGED, t, h_abs, n_steps
-            for i in range(N_X):
-                ynew[i] = y[i] + h * (k0[i] * _B1 + ks[2][i] * _B3 + ks[3][i] * _B4
-                                      + ks[4][i] * _B5 + ks[5][i] * _B6)
+            _dp_solution(y, ks, h, 0, N_X, ynew)
+            _dp_solution(y, ks, h, N_X, n, ynew)
             if not _deriv_checked(ynew, T1, p1, dist, qbuf, ks[6]):
                 return DIVERGED, t, h_abs, n_steps
-            for i in range(N_X):
-                err = (k0[i] * _E1 + ks[2][i] * _E3 + ks[3][i] * _E4 + ks[4][i] * _E5
-                       + ks[5][i] * _E6 + ks[6][i] * _E7) * h
-                tmp[i] = err / (atol + max(abs(y[i]), abs(ynew[i])) * rtol)
-            error_norm = _rms(tmp, N_X)
+            _dp_scaled_error(y, ynew, ks, h, rtol, atol, 0, N_X, tmp)
+            _dp_scaled_error(y, ynew, ks, h, rtol, atol, N_X, n, tmp)
+            error_norm = _rms(tmp, n)
             if error_norm < 1.0:
                 if error_norm == 0.0:
                     factor = _MAX_FACTOR
@@ -829,24 +1226,30 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
         for i in range(N_X):
             if not math.isfinite(ynew[i]):
                 return DIVERGED, t, h_abs, n_steps
+        for i in range(N_X, n):
+            if not math.isfinite(ynew[i]):
+                return DIVERGED, t, h_abs, n_steps
         cp = _cos_product(ynew[I_PHI], ynew[I_THETA])
         if cp - dist[0][0] < 0.0:
             rk[0] = t
             rk[1] = h
             for s in range(7):
-                for i in range(N_X):
-                    rk[2 + s * N_X + i] = ks[s][i]
-            for i in range(N_X):
-                rk[2 + 7 * N_X + i] = y[i]
+                for i in range(n):
+                    rk[2 + s * n + i] = ks[s][i]
+            for i in range(n):
+                rk[2 + 7 * n + i] = y[i]
             tf = _crossing(1, t, t_new, y, T1, p1, qbuf, dist, rk, scratch)
             if tf < t_new:
                 _dense(rk, tf, y)
             else:
-                for i in range(N_X):
+                for i in range(n):
                     y[i] = ynew[i]
             return FELL, tf, h_abs, n_steps
         cm[0] = min(cm[0], cp)
         for i in range(N_X):
+            y[i] = ynew[i]
+            f[i] = ks[6][i]
+        for i in range(N_X, n):
             y[i] = ynew[i]
             f[i] = ks[6][i]
         t = t_new
@@ -859,16 +1262,24 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
                  c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, c_xc0, c_x0, c_flags, c_pair,
                  d_n, d_start, d_end, d_force, d_height, d_torque,
                  o_status, o_tend, o_xend, o_cmin, o_umax, o_nsteps, o_nrows,
-                 record, o_t, o_x, o_u, o_uc):
-    """One rollout with the error-controlled Dormand-Prince integrator."""
+                 record, o_t, o_x, o_u, o_uc, hw_on, hw):
+    """One rollout with the error-controlled Dormand-Prince integrator.
+
+    With wheel angles (``hw``, see run_block_rk4) they are the last entries of the integrated
+    state y, as in the reference's augmented ODE.
+    """
     n_x = N_X
     n_u = wt.shape[2]
     n_c = c_ad.shape[1]
     n_w = c_d.shape[2]
-    y2 = np.empty((1, n_x))
+    aug = hw_on and hw[0][r, H_AUG] != 0
+    n_z = n_x + n_u if aug else n_x
+    mem = _hw_alloc(1, n_u, np.full(1, r), hw[0], aug)
+    y2 = np.zeros((1, n_z))
     for i in range(n_x):
         y2[0, i] = x0s[r, i]
     y = y2[0]
+    zw = y[n_x:]
     xc2 = np.zeros((1, max(n_c, 1)))
     uc2 = np.zeros((3, n_u))
     u_ctl = uc2[0]
@@ -879,14 +1290,18 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
     xhb = np.empty(max(n_c, 1))
     T1 = np.zeros(3)
     qbuf = np.zeros(N_Q)
-    ks = np.empty((8, n_x))
-    ynew = np.empty(n_x)
-    tmp = np.empty(n_x)
-    rk = np.empty(2 + 8 * n_x)
-    scratch = np.empty((6, n_x))
+    ks = np.empty((8, n_z))
+    ynew = np.empty(n_z)
+    tmp = np.empty(n_z)
+    rk = np.empty(2 + 8 * n_z)
+    scratch = np.empty((6, n_z))
     act = np.zeros(max(d_start.shape[1], 1), dtype=np.bool_)
-    px = np.empty(N_PX)
+    px = np.empty(N_PX + (3 * n_u if aug else 0))
     prepare_parameters(pr[r], px)
+    if aug:
+        for a in range(3):
+            for i in range(n_u):
+                px[N_PX + a * n_u + i] = wt[r, a, i]
     status = OK
     t_end = it1[i1 - 1]
     cmin = _cos_product(y[I_PHI], y[I_THETA])
@@ -899,14 +1314,22 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
     stopped = False
     if cmin - cos_fall[r] < 0.0:
         first = i1 > i0  # True, as a run-time bool: one compiled signature for both calls
-        ok = controller_update(first, y2[0, :N_Y], refs[i0], xc2[0, :n_c], c_ad[r], c_b[r],
+        yv = y2[0, :N_Y]
+        if aug:
+            _hw_measure(0, r, y, zw, pr[r], wt[r], x0s, hw, mem)
+            yv = mem[9][0]
+        ok = controller_update(first, yv, refs[i0], xc2[0, :n_c], c_ad[r], c_b[r],
                                c_c[r], c_d[r],
                                c_u0[r], c_umax[r], c_aw[r], c_xc0[r], c_x0[r], c_flags[r],
                                c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
         for i in range(n_u):
             u_app[i] = min(max(u_ctl[i], -lim[r, i]), lim[r, i]) if ok else 0.0
+        if aug:
+            _hw_apply(0, r, u_ctl, u_app, hw, mem)
         if record:
             _record(rec_off, r, 0, 0.0, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+            if aug:
+                _hw_record(rec_off, r, 0, 0, zw, mem[7][0], mem, hw[4])
         nrows = 1
         last_t = 0.0
         status = FELL
@@ -916,13 +1339,19 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
         if stopped:
             break
         t_k = it0[k]
-        ok = controller_update(k == i0, y2[0, :N_Y], refs[k], xc2[0, :n_c], c_ad[r], c_b[r],
+        yv = y2[0, :N_Y]
+        if aug:
+            _hw_measure(0, r, y, zw, pr[r], wt[r], x0s, hw, mem)
+            yv = mem[9][0]
+        ok = controller_update(k == i0, yv, refs[k], xc2[0, :n_c], c_ad[r], c_b[r],
                                c_c[r], c_d[r],
                                c_u0[r], c_umax[r], c_aw[r], c_xc0[r], c_x0[r], c_flags[r],
                                c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
         if not ok:
             if record:
                 _record(rec_off, r, nrows, t_k, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+                if aug:
+                    _hw_record(rec_off, r, nrows, 0, zw, mem[7][0], mem, hw[4])
             nrows += 1
             last_t = t_k
             status = FAILED
@@ -930,9 +1359,14 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
             break
         for i in range(n_u):
             u_app[i] = min(max(u_ctl[i], -lim[r, i]), lim[r, i])
+        if aug:
+            _hw_apply(0, r, u_ctl, u_app, hw, mem)
+        for i in range(n_u):
             umax = max(umax, abs(u_app[i]))
         if record:
             _record(rec_off, r, nrows, t_k, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+            if aug:
+                _hw_record(rec_off, r, nrows, 0, zw, mem[7][0], mem, hw[4])
         nrows += 1
         last_t = t_k
         for a in range(3):
@@ -966,7 +1400,12 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
     if t_end > last_t:
         if record:
             _record(rec_off, r, nrows, t_end, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+            if aug:
+                _wheel_speeds(y, pr[r], wt[r], mem[7][0])
+                _hw_record(rec_off, r, nrows, 0, zw, mem[7][0], mem, hw[4])
         nrows += 1
+    if aug:
+        hw[5][r] = mem[13][0]
     o_status[r] = status
     o_tend[r] = t_end
     for i in range(n_x):

@@ -18,7 +18,8 @@ in the same order as the single-rollout code (tested).
 
 Shared across the batch: the sample period, the end time, the reference, the fall limit and the
 model structure (``ball_spin``, friction on or off). Per rollout: ``x0``, robot parameters
-(``robots`` or ``parameters``), controllers (``controllers``), disturbances, torque limits.
+(``robots`` or ``parameters``), controllers (``controllers``), disturbances, torque limits,
+sensor models, computation delays and noise seeds (:mod:`ballbot.fastsim.sensors`).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ from ballbot.fastsim.linear_controller import (
     reference_vector,
     to_linear_controller,
 )
+from ballbot.fastsim.sensors import prepare_hardware
 
 INTEGRATORS = ("rk4", "rk45")
 """Integrators of the compiled loop."""
@@ -79,6 +81,11 @@ class BatchResult:
         With ``record``: shapes (N, R), (N, R, n_x), (N, R, n_u), (N, R, n_u): rows at every
         controller sample and at ``t_end``, as :class:`~ballbot.simulation.SimResult`; rows
         past ``n_rows`` are NaN.
+    signals : ndarray or None
+        With ``record`` and sensors or a delay: shape (N, R, 10 + 4 n_u + 1), per row what the
+        controller received (10), the wheel angles, wheel speeds, estimated wheel speeds and
+        encoder readings (n_u each) and the limit flag; :meth:`result` names them as the
+        reference does (``<state>_meas``, ``wheel_angle_i``, ...). NaN for runs without them.
     n_rows : ndarray of int, shape (N,)
         Recorded rows of each run.
     wall_s : float
@@ -98,6 +105,7 @@ class BatchResult:
     states: np.ndarray | None = None
     inputs: np.ndarray | None = None
     commanded_inputs: np.ndarray | None = None
+    signals: np.ndarray | None = None
     wall_s: float = 0.0
     settings: dict[str, Any] = field(default_factory=dict)
     _context: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -177,8 +185,11 @@ class BatchResult:
             reason = (f"integrator {self.settings['integrator']} failed at t = {t_end:.9g} s: "
                       "required step size is less than spacing between numbers")
         plant = c["plant"]
+        hw = c["hardware"]
+        signals, units = ({}, {}) if self.signals is None else hw.signals(i, self.signals[i, :n])
         return SimResult(
             time=t, states=states, inputs=u, commanded_inputs=uc, references=refs,
+            signals=signals, signal_units=units,
             status=status, t_end=t_end, reason=reason, plant_name=str(plant.name),
             robot_name=str(c["robot_names"][i]), controller_name=str(c["controller_names"][i]),
             reference_name=str(getattr(ref, "name", type(ref).__name__)),
@@ -186,21 +197,25 @@ class BatchResult:
             input_units=tuple(s.unit for s in plant.inputs),
             state_names=tuple(s.name for s in plant.state),
             state_units=tuple(s.unit for s in plant.state),
-            settings=dict(self.settings),
+            settings=dict(self.settings) | hw.settings(i),
             disturbances=tuple(describe(d) for d in c["disturbances"][i]),
         )
 
 
 # --------------------------------------------------------------------------- preparation
 def _n_runs(x0: np.ndarray, robots: Any, controllers: Any, parameters: Any, disturbances: Any,
-            torque_limit: Any) -> int:
-    """Number of runs: the length of whichever argument is given per run (1 if none is)."""
+            torque_limit: Any, *listed: Any) -> int:
+    """Number of runs: the length of whichever argument is given per run (1 if none is).
+
+    ``listed``: further arguments that are per run when they are a list or tuple.
+    """
     sizes = []
     if x0.ndim == 2:
         sizes.append(x0.shape[0])
     for per_run in (robots, controllers):
         if per_run is not None:
             sizes.append(len(per_run))
+    sizes += [len(v) for v in listed if isinstance(v, (list, tuple))]
     if parameters is not None and np.ndim(parameters) == 2:
         sizes.append(np.shape(parameters)[0])
     items = list(disturbances) if disturbances is not None else []
@@ -386,6 +401,9 @@ def simulate_batch(
     rtol: float = 1e-7,
     atol: float = 1e-9,
     max_step: float | None = None,
+    sensors: Any = None,
+    delay_steps: Any = 0,
+    seed: Any = None,
     record: bool = False,
     parallel: bool = True,
     threads: int | None = None,
@@ -420,6 +438,14 @@ def simulate_batch(
     integrator : {"rk4", "rk45"}
     step, rk4_substeps, rtol, atol, max_step
         As :func:`~ballbot.fastsim.compiled.simulate_fast`.
+    sensors : SensorModel or sequence of N (SensorModel or None), optional
+        Sensor model of every run, or of each (see :func:`~ballbot.fastsim.compiled.
+        simulate_fast`).
+    delay_steps : int or sequence of N ints
+        Computation delay [samples].
+    seed : int, numpy Generator, None, or sequence of N of them
+        Seed of the sensor noise: one value seeds every run with it (N reference runs with
+        that seed); give one per run for independent noise. A Generator serves one run only.
     record : bool
         Keep the trajectories at the control rate (memory: N x (t_final / dt) rows).
     parallel : bool
@@ -443,7 +469,8 @@ def simulate_batch(
     n_x = len(plant.state)
     n_u = len(plant.inputs)
     x0a = np.asarray(x0, dtype=float)
-    n = _n_runs(x0a, robots, controllers, parameters, disturbances, torque_limit)
+    n = _n_runs(x0a, robots, controllers, parameters, disturbances, torque_limit, sensors,
+                delay_steps, seed)
     if x0a.ndim == 1:
         x0a = np.broadcast_to(x0a, (n, x0a.shape[0]))
     if x0a.shape != (n, n_x) or not np.all(np.isfinite(x0a)):
@@ -502,6 +529,7 @@ def simulate_batch(
     gridc = {k: np.ascontiguousarray(np.concatenate(v)) for k, v in grid_parts.items()}
     refs = np.ascontiguousarray(np.concatenate(refs_parts))
     n_rec_rows = max(b - a for a, b in group_range) + 1
+    hw = prepare_hardware(plant, robots, sensors, delay_steps, seed, n, n_rec_rows - 1, dt)
 
     # Tasks: blocks of LANES runs (padded with a repeat of the group's last run), lone runs.
     task_l: list[int] = []
@@ -541,12 +569,15 @@ def simulate_batch(
         o_x = np.full((n, n_rec_rows, n_x), np.nan)
         o_u = np.full((n, n_rec_rows, n_u), np.nan)
         o_uc = np.full((n, n_rec_rows, n_u), np.nan)
+        o_sig = np.full((n if hw.on else 0, n_rec_rows, hw.n_signals), np.nan)
     else:
         rec_off = np.full(n, -1, dtype=np.int64)
         o_t = np.zeros((0, 0))
         o_x = np.zeros((0, 0, n_x))
         o_u = np.zeros((0, 0, n_u))
         o_uc = np.zeros((0, 0, n_u))
+        o_sig = np.zeros((0, 0, hw.n_signals))
+    o_nsamp = np.zeros(n, np.int64)
     kernel = load_kernel(plant.options)
     common = (x0a.copy(), pr, wt, lim, cos_fall,
               carr["c_ad"], carr["c_b"], carr["c_c"], carr["c_d"], carr["c_u0"], carr["c_umax"],
@@ -554,7 +585,8 @@ def simulate_batch(
               darr["d_n"], darr["d_start"], darr["d_end"], darr["d_force"], darr["d_height"],
               darr["d_torque"],
               out["o_status"], out["o_tend"], out["o_xend"], out["o_cmin"], out["o_umax"],
-              out["o_nsteps"], out["o_nrows"], bool(record), o_t, o_x, o_u, o_uc)
+              out["o_nsteps"], out["o_nrows"], bool(record), o_t, o_x, o_u, o_uc,
+              hw.on, hw.kernel_tables(o_sig, o_nsamp))
     g = gridc
     if method == "rk4":
         tl = np.array(task_l, dtype=np.int64)
@@ -575,6 +607,7 @@ def simulate_batch(
     t0 = time.perf_counter()
     run_tasks(run_task, [int(b) for b in order], parallel=parallel, threads=threads)
     wall = time.perf_counter() - t0
+    hw.finish(o_nsamp)
 
     settings: dict[str, Any] = {
         "engine": "ballbot.fastsim (numba)", "dt_s": dt, "t_final_s": t_final,
@@ -592,14 +625,15 @@ def simulate_batch(
     context = {"plant": plant, "reference": reference, "disturbances": dists,
                "refs": refs, "interval_t0": gridc["it0"], "interval_range": run_range,
                "t_final": t_final, "fall_tilt": fall_tilt, "robot_names": robot_names,
-               "controller_names": [c.name for c in ctrls]}
+               "controller_names": [c.name for c in ctrls], "hardware": hw}
     return BatchResult(
         status=out["o_status"], t_end=out["o_tend"], x_end=out["o_xend"],
         peak_tilt=np.arccos(np.clip(out["o_cmin"], -1.0, 1.0)), max_torque=out["o_umax"],
         n_steps=out["o_nsteps"], n_rows=out["o_nrows"],
         time=o_t if record else None, states=o_x if record else None,
         inputs=o_u if record else None, commanded_inputs=o_uc if record else None,
-        wall_s=wall, settings=settings, _context=context,
+        signals=o_sig if record and hw.on else None, wall_s=wall, settings=settings,
+        _context=context,
     )
 
 
@@ -608,9 +642,10 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
     """A simulation backend for :mod:`ballbot.sweep` (``--backend fast``).
 
     Cases on the 3D model whose controller has a linear form, whose integrator is ``rk4`` or
-    ``rk45`` and which have no sensor, actuator or delay model are grouped (same model
-    structure, sample period, duration, reference, fall limit, torque limit and controller
-    sizes) and run as batches; every other case runs in the reference simulator
+    ``rk45`` and which have no actuator model (sensor models and delays are in the compiled
+    loop) are grouped (same model structure, sample period, duration, reference, fall limit,
+    torque limit and controller sizes) and run as batches; every other case runs in the
+    reference simulator
     (:func:`ballbot.sweep.executor.simulate_case`). Returns one ``SimResult`` (or
     the exception raised for it) per case, in order.
     """
@@ -624,9 +659,9 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
             scenario, design = case.scenario, case.design_scenario
             if (scenario is None or design is None or scenario.model != "3d"
                     or scenario.integrator not in INTEGRATORS
-                    or getattr(scenario, "sensors", None) is not None
-                    or getattr(scenario, "actuators", None) is not None
-                    or getattr(scenario, "delay_steps", 0)):
+                    # motor drivers (electrical dynamics, voltage and current limits,
+                    # backlash) are only in the reference simulator
+                    or getattr(scenario, "actuators", None) is not None):
                 raise NotImplementedError  # not in the compiled loop
             lti = to_linear_controller(build_controller(design))
             plant = build_plant(scenario.robot, scenario.model)
@@ -648,7 +683,9 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
                 robots=[s.robot for s in scen], controllers=[lti for _, _, lti in items],
                 reference=scen[0].reference, disturbances=[tuple(s.disturbances) for s in scen],
                 torque_limit=key[5], fall_tilt=key[4], integrator=key[6],
-                rk4_substeps=15 if key[6] == "rk4" else None, record=True)
+                rk4_substeps=15 if key[6] == "rk4" else None,
+                sensors=[s.sensors for s in scen], delay_steps=[s.delay_steps for s in scen],
+                seed=[s.seed for s in scen], record=True)
             for j, (i, _, _) in enumerate(items):
                 out[i] = res.result(j)
         except Exception as exc:  # the whole batch failed: each case records it

@@ -10,7 +10,13 @@ The kernel module
 :func:`kernel_source` reads the model's generated module (:func:`ballbot.models.threed.
 numeric_module`), parses its ``rhs`` and ``external_jacobians`` with :mod:`ast` and prints
 
-* ``rhs_one(x, T, Q, p, dx)``: the model's ``rhs`` as is, writing into ``dx``;
+* ``rhs_one(x, T, Q, p, dx)``: the model's ``rhs``, writing into ``dx``, its statements printed
+  critical path first (:mod:`ballbot.fastsim.schedule`: the same arithmetic, bitwise the same
+  values);
+* ``rk4_step_one(x, T, Q, p, h, hh, h6, xn)``: one whole RK4 step of one rollout (four
+  evaluations and the combinations) as one scheduled straight line, so that the mass matrix and
+  factorisation of a stage overlap the stage before; the RK4 loop of a lone rollout without
+  active disturbances, wheel angles or sensors uses it (bitwise the four ``rhs_one`` calls);
 * ``rhs_lanes(x, T, Q, p, dx, W)``: the same statements for ``LANES`` rollouts at once, lane-minor
   (``x[i * LANES + j]``), split into loops so that the arithmetic vectorises across rollouts
   (AVX) while ``sin``, ``cos`` and ``tanh`` are evaluated per rollout by the same libm calls as in
@@ -21,7 +27,8 @@ numeric_module`), parses its ``rhs`` and ``external_jacobians`` with :mod:`ast` 
 then appends the closed-loop template (``_kernel_template.py``: RK4 and RK45 integration, the
 linear controller with saturation and anti-windup, disturbances, fall and divergence
 detection). The text is cached in the model cache directory under a key of the model's own key,
-this generator and the template; numba caches the compiled functions next to it.
+this generator (with ``schedule.py``) and the template; numba caches the compiled functions next
+to it.
 
 Numbers
 -------
@@ -61,7 +68,7 @@ if TYPE_CHECKING:
 LANES = 16
 """Rollouts per vectorised block (a multiple of the AVX width; 16 vectorises on AVX2/AVX-512)."""
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 """Bump when the printed kernel changes for the same inputs."""
 
 STATUS_NAMES: tuple[str, ...] = ("ok", "fell", "diverged", "failed")
@@ -71,6 +78,8 @@ INSTALL_HINT = ("the compiled fast path needs numba: pip install 'ballbot[fast]'
                 "(or: pip install numba)")
 
 _TEMPLATE = Path(__file__).with_name("_kernel_template.py")
+_SCHEDULE = Path(__file__).with_name("schedule.py")  # orders the printed statements: key
+_SENSORS = Path(__file__).with_name("sensors.py")  # prints drive_jacobian: part of the key
 _BEGIN = "# >>> model"
 _END = "# <<< model"
 _ARRAYS = ("x", "T", "Q", "p")
@@ -163,13 +172,20 @@ def _unpack_lines(rhs: _Rhs, needed: set[str], lanes: int, indent: str) -> list[
 
 
 def rhs_one_source(rhs: _Rhs) -> str:
-    """``rhs_one(x, T, Q, p, dx)``: the generated ``rhs`` writing its outputs into ``dx``."""
+    """``rhs_one(x, T, Q, p, dx)``: the generated ``rhs`` writing its outputs into ``dx``.
+
+    The statements are printed critical path first (:func:`ballbot.fastsim.schedule.schedule`,
+    the calls lifted into their own statements): the same arithmetic, bitwise the same values.
+    """
+    from ballbot.fastsim.schedule import lift_calls, schedule
+
+    stmts = schedule(lift_calls(rhs.stmts))
     lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
-             '    """State derivative of one rollout (the generated rhs)."""']
-    needed = set().union(*(_names(s.value) for s in rhs.stmts),
+             '    """State derivative of one rollout (the generated rhs, scheduled)."""']
+    needed = set().union(*(_names(s.value) for s in stmts),
                          *(_names(e) for e in rhs.outputs))
     lines += _unpack_lines(rhs, needed, 1, "    ")
-    lines += ["    " + ast.unparse(s) for s in rhs.stmts]
+    lines += ["    " + ast.unparse(s) for s in stmts]
     lines += [f"    dx[{i}] = {ast.unparse(e)}" for i, e in enumerate(rhs.outputs)]
     return "\n".join(lines) + "\n"
 
@@ -291,6 +307,8 @@ def _model_module_text(options: ModelOptions) -> tuple[str, str]:
 
 
 def _model_block(options: ModelOptions, key: str, lanes: int, model: tuple[str, str]) -> str:
+    from ballbot.fastsim.schedule import rk4_step_source
+    from ballbot.fastsim.sensors import drive_jacobian_source
     from ballbot.models import threed
     from ballbot.models.states import IX
 
@@ -298,6 +316,7 @@ def _model_block(options: ModelOptions, key: str, lanes: int, model: tuple[str, 
     n_p = len(threed.PARAMETER_NAMES)
     rhs = _Rhs(_function(text, "rhs"), n_p)
     lanes_src, rows = rhs_lanes_source(rhs, lanes)
+    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE)
     ext = ast.unparse(_function(text, "external_jacobians"))
     consts = (
         f"KEY = {key!r}\nN_Q = {options.n_q}\nN_X = {options.n_x}\n"
@@ -313,15 +332,17 @@ def _model_block(options: ModelOptions, key: str, lanes: int, model: tuple[str, 
         f"generated from {model_file}.\n"
         "from math import cos, sin, sqrt, tan, tanh  # noqa: E402, F401\n\n"
         + consts + "\n\n" + rhs.prepare_source() + "\n\n" + rhs_one_source(rhs) + "\n\n"
+        + step_src + "\n\n"
         + lanes_src + "\n\n"
-        + _JIT_LINE + "\n" + ext + "\n"
+        + _JIT_LINE + "\n" + ext + "\n\n\n"
+        + drive_jacobian_source(text, _JIT_LINE)
     )
 
 
 @functools.cache
 def _generator_digest() -> str:
     h = hashlib.sha256()
-    for path in (Path(__file__), _TEMPLATE):
+    for path in (Path(__file__), _TEMPLATE, _SENSORS, _SCHEDULE):
         h.update(path.read_bytes())
     return h.hexdigest()
 
@@ -481,6 +502,9 @@ def simulate_fast(
     rtol: float = 1e-7,
     atol: float = 1e-9,
     max_step: float | None = None,
+    sensors: Any = None,
+    delay_steps: int = 0,
+    seed: Any = None,
 ) -> SimResult:
     """Simulate the 3D plant under a linear controller in the compiled loop.
 
@@ -513,6 +537,14 @@ def simulate_fast(
         RK4 steps per sample period (overrides ``step``; the reference's argument).
     rtol, atol, max_step : float
         RK45 tolerances and largest step [s].
+    sensors : SensorModel, optional
+        Sensor model (:class:`ballbot.sensors.SensorModel`): the controller receives its
+        estimate; the wheel angles are integrated with the plant and the result holds the
+        reference's signals (``<state>_meas``, ``wheel_angle_i``, ...).
+    delay_steps : int
+        Computation delay: samples between computing a command and applying it.
+    seed : int or numpy.random.Generator, optional
+        Seed of the sensor noise (``None``: fresh entropy), as the reference's.
 
     Returns
     -------
@@ -525,6 +557,7 @@ def simulate_fast(
         plant, controller, x0=np.asarray(x0, dtype=float)[None, :], t_final=t_final,
         reference=reference, disturbances=[tuple(disturbances)], torque_limit=torque_limit,
         fall_tilt=fall_tilt, integrator=integrator, step=step, rk4_substeps=rk4_substeps,
-        rtol=rtol, atol=atol, max_step=max_step, record=True, parallel=False,
+        rtol=rtol, atol=atol, max_step=max_step, sensors=sensors, delay_steps=delay_steps,
+        seed=seed, record=True, parallel=False,
     )
     return batch.result(0)

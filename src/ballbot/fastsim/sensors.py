@@ -1,0 +1,271 @@
+"""Sensor models and computation delay in the compiled loop: what is prepared in Python.
+
+The compiled loop (``_kernel_template.py``, section *sensors and delay*) has the real-robot
+effects of :func:`ballbot.simulation.simulate` except the actuator models:
+
+* the wheel angles, integrated with the plant (the ODE state augmented by one state per
+  wheel, ``d(angle_i)/dt = psi_dot_i``, zero at t = 0; with RK45 they are part of the
+  error-controlled state, as in the reference, so that the step sequence is the same);
+* the sensor model of :class:`ballbot.sensors.SensorSuite` (IMU noise and bias, encoder
+  quantisation, wheel speeds by backward difference or exact, ball velocity through pinv(W),
+  odometry by the midpoint rule, measurement delay), with either kinematics;
+* the computation delay (``delay_steps``: the command of sample k applied from sample
+  k + d on, zeros before).
+
+The IMU noise is drawn here, before the run, from the run's own
+:class:`numpy.random.Generator` (:func:`ballbot.sensors.make_rng` of its seed) in the order
+in which the reference draws it: per sample ``normal(0, s_angle, 3)`` then ``normal(0, s_rate,
+3)``, each only where its standard deviation is positive. ``normal(loc, scale)`` is
+``loc + scale * standard_normal()`` on the same stream, so one ``standard_normal((S, k))`` gives
+the same numbers; the kernel reads them as arrays. A Generator passed in is left in the state
+the reference leaves it in (its draws for the samples the run really took).
+
+This module also prints the model's ``drive_jacobian`` for the kernel (the wheel speeds
+``W A(q) q_dot`` of :meth:`ballbot.models.threed.Ballbot3D.wheel_speeds`).
+"""
+
+from __future__ import annotations
+
+import ast
+import numbers
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from ballbot.errors import BallbotInputError
+from ballbot.models.states import STATE
+from ballbot.sensors import (
+    MEASUREMENT_SUFFIX,
+    SensorModel,
+    SensorSuite,
+    count_resolution,
+    make_rng,
+)
+
+# Columns of the kernel's per-run tables (H_* and R_* of the template).
+_H_AUG, _H_SENS, _H_PLANAR, _H_EXACT, _H_MDELAY, _H_CDELAY, _H_NA, _H_NR, _H_COUNTS = range(9)
+_R_ABIAS, _R_RBIAS, _R_Q, _R_DT, _R_RADIUS = 0, 3, 6, 7, 8
+_N_INT = _N_REAL = 9
+
+
+def drive_jacobian_source(module_text: str, jit_line: str) -> str:
+    """numba source of the generated module's ``drive_jacobian(x, p)``.
+
+    The statements as generated; the returned entries wrapped in ``float()`` so that the tuple
+    is homogeneous (the generated code writes constants such as ``-1``), which numba indexes at
+    run time.
+    """
+    fn = next(node for node in ast.parse(module_text).body
+              if isinstance(node, ast.FunctionDef) and node.name == "drive_jacobian")
+    ret = fn.body[-1]
+    if not (isinstance(ret, ast.Return) and isinstance(ret.value, ast.Tuple)):
+        raise RuntimeError("generated drive_jacobian must end with 'return (...)'")
+    ret.value.elts = [ast.Call(func=ast.Name(id="float", ctx=ast.Load()), args=[e], keywords=[])
+                      for e in ret.value.elts]
+    return jit_line + "\n" + ast.unparse(ast.fix_missing_locations(fn)) + "\n"
+
+
+def _per_run(value: Any, n: int, what: str) -> list[Any]:
+    """A per-run sequence of length n, or one value repeated."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != n:
+            raise BallbotInputError(f"{what} must be one value or {n} values (one per run), got "
+                                    f"{len(value)}")
+        return list(value)
+    return [value] * n
+
+
+def _delay(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        raise BallbotInputError(f"{what} must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
+def _seed_setting(seed: Any) -> Any:
+    """The ``seed`` entry of the reference's settings."""
+    if seed is None:
+        return None
+    return int(seed) if isinstance(seed, numbers.Integral) else "numpy Generator"
+
+
+@dataclass
+class Hardware:
+    """The per-run tables of the kernel and what is needed to read its results.
+
+    Attributes
+    ----------
+    on : bool
+        Some run has sensors or a computation delay (the kernel then does that work).
+    h_int, h_real, h_J, h_noise : ndarray
+        The kernel's tables (see the template's *sensors and delay* section).
+    aug : ndarray of bool, shape (N,)
+        Runs with wheel angles and the extra signals (a sensor model or a delay), as the
+        reference's ``_Hardware``.
+    sensors : list of SensorModel or None
+    delay_steps : list of int
+    seeds : list
+        The seeds as given (for the settings).
+    n_u : int
+        Wheels.
+    """
+
+    on: bool
+    h_int: np.ndarray
+    h_real: np.ndarray
+    h_J: np.ndarray
+    h_noise: np.ndarray
+    aug: np.ndarray
+    sensors: list[SensorModel | None]
+    delay_steps: list[int]
+    seeds: list[Any]
+    n_u: int
+    _restore: list[tuple[int, np.random.Generator, dict[str, Any], int]] = field(
+        default_factory=list, repr=False)
+
+    @property
+    def n_signals(self) -> int:
+        """Columns of the recorded signal rows: measurement, 4 per wheel, limit flag."""
+        return len(STATE) + 4 * self.n_u + 1
+
+    def kernel_tables(self, o_sig: np.ndarray, o_nsamp: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The ``hw`` tuple of the kernel."""
+        return (self.h_int, self.h_real, self.h_J, self.h_noise, o_sig, o_nsamp)
+
+    def finish(self, n_samples: np.ndarray) -> None:
+        """Leave each Generator given as a seed where the reference leaves it.
+
+        Parameters
+        ----------
+        n_samples : ndarray of int, shape (N,)
+            Controller samples each run took (the kernel's ``o_nsamp``).
+        """
+        for i, rng, state, k in self._restore:
+            rng.bit_generator.state = state
+            rng.standard_normal(int(n_samples[i]) * k)
+
+    def signals(self, i: int, rows: np.ndarray) -> tuple[dict[str, np.ndarray],
+                                                          dict[str, str]]:
+        """Run i's signals as the reference records them, from its recorded rows.
+
+        Parameters
+        ----------
+        i : int
+            Run.
+        rows : ndarray, shape (n_rows, n_signals)
+            Its rows of the kernel's ``o_sig``.
+        """
+        if not self.aug[i]:
+            return {}, {}
+        n_y, n_u = len(STATE), self.n_u
+        # (name, unit, column) in the reference's order (simulate's _Hardware.record)
+        cols = [(s.name + MEASUREMENT_SUFFIX, s.unit, c) for c, s in enumerate(STATE)]
+        for w in range(n_u):
+            cols += [(f"wheel_angle_{w + 1}", "rad", n_y + w),
+                     (f"wheel_speed_{w + 1}", "rad/s", n_y + n_u + w)]
+        if self.sensors[i] is not None:
+            for w in range(n_u):
+                cols += [(f"wheel_speed_meas_{w + 1}", "rad/s", n_y + 2 * n_u + w),
+                         (f"encoder_angle_{w + 1}", "rad", n_y + 3 * n_u + w)]
+        cols.append(("actuator_limited", "1", n_y + 4 * n_u))
+        return ({name: rows[:, c].copy() for name, _, c in cols},
+                {name: unit for name, unit, _ in cols})
+
+    def settings(self, i: int) -> dict[str, Any]:
+        """Run i's entries of the reference's settings (none for a run without them)."""
+        if not self.aug[i]:
+            return {}
+        model = self.sensors[i]
+        return {"sensors": None if model is None else model.describe(), "actuators": None,
+                "delay_steps": self.delay_steps[i], "seed": _seed_setting(self.seeds[i])}
+
+
+def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, delay_steps: Any,
+                     seed: Any, n: int, n_samples: int, dt: float) -> Hardware:
+    """The kernel's tables for N runs.
+
+    Parameters
+    ----------
+    plant : Ballbot3D
+    robots : sequence of RobotParams, optional
+        Per-run robots (their drive and ball radius); default the plant's.
+    sensors : SensorModel, None, or a sequence of N of them
+    delay_steps : int or sequence of N ints
+        Computation delay [samples].
+    seed : int, numpy Generator, None, or a sequence of N of them
+        Seed of each run's sensor noise (one value: each run seeded with it, as N calls of the
+        reference with that seed; a Generator can only serve one run).
+    n : int
+        Runs.
+    n_samples : int
+        Controller samples of a full run.
+    dt : float
+        Sample period [s].
+    """
+    models = _per_run(sensors, n, "sensors")
+    for m in models:
+        if m is not None and not isinstance(m, SensorModel):
+            raise BallbotInputError(f"sensors must be a SensorModel or None, got {m!r}")
+    delays = [_delay(d, "delay_steps") for d in _per_run(delay_steps, n, "delay_steps")]
+    seeds = _per_run(seed, n, "seed")
+    gens = [s for s in seeds if isinstance(s, np.random.Generator)]
+    if len({id(g) for g in gens}) < len(gens):
+        raise BallbotInputError("a numpy Generator can seed only one run: its draws would "
+                                "depend on how long the runs before it last; give one seed "
+                                "per run")
+    n_u = len(plant.inputs)
+    robots = list(robots) if robots is not None else [plant.robot] * n
+    aug = np.array([m is not None or d > 0 for m, d in zip(models, delays, strict=True)],
+                   dtype=bool)
+    h_int = np.zeros((n, _N_INT), dtype=np.int64)
+    h_real = np.zeros((n, _N_REAL))
+    h_J = np.zeros((n, 3, n_u))
+    noisy = any(m is not None and (m.imu_angle_noise > 0.0 or m.imu_rate_noise > 0.0)
+                for m in models)
+    h_noise = np.zeros((n, n_samples if noisy else 1, 6))
+    hw = Hardware(on=bool(aug.any()), h_int=h_int, h_real=h_real, h_J=h_J, h_noise=h_noise,
+                  aug=aug, sensors=models, delay_steps=delays, seeds=seeds, n_u=n_u)
+    h_int[:, _H_AUG] = aug
+    h_int[:, _H_CDELAY] = delays
+    for i, model in enumerate(models):
+        if model is None:
+            continue
+        view = SimpleNamespace(robot=robots[i], name=plant.name, state=plant.state)
+        rng = make_rng(seeds[i])
+        suite = SensorSuite(model, view, dt, rng)  # validates; gives J, radius, kinematics
+        h_int[i, [_H_SENS, _H_PLANAR, _H_EXACT, _H_MDELAY, _H_COUNTS]] = (
+            1, suite.kinematics == "planar", model.wheel_speed == "exact", model.delay_steps,
+            model.encoder_counts_per_rev > 0)
+        h_real[i, _R_ABIAS:_R_ABIAS + 3] = model.imu_angle_bias
+        h_real[i, _R_RBIAS:_R_RBIAS + 3] = model.imu_rate_bias
+        counts = model.encoder_counts_per_rev
+        h_real[i, _R_Q] = count_resolution(counts) if counts else 0.0
+        h_real[i, _R_DT] = suite.dt
+        h_real[i, _R_RADIUS] = suite.radius
+        h_J[i] = suite.J
+        _draw_noise(hw, i, model, rng, n_samples)
+    return hw
+
+
+def _draw_noise(hw: Hardware, i: int, model: SensorModel, rng: np.random.Generator,
+                n_samples: int) -> None:
+    """Run i's IMU noise for every sample, in the reference's order of draws."""
+    scales = [s for s in (model.imu_angle_noise, model.imu_rate_noise) if s > 0.0]
+    if not scales:
+        return
+    hw.h_int[i, _H_NA] = model.imu_angle_noise > 0.0
+    hw.h_int[i, _H_NR] = model.imu_rate_noise > 0.0
+    if isinstance(hw.seeds[i], np.random.Generator):
+        hw._restore.append((i, rng, rng.bit_generator.state, 3 * len(scales)))
+    z = rng.standard_normal((n_samples, 3 * len(scales)))
+    col = 0
+    for c, s in ((0, model.imu_angle_noise), (3, model.imu_rate_noise)):
+        if s > 0.0:
+            # normal(0, s) is 0 + s * standard_normal (numpy's random_normal): the same bits
+            hw.h_noise[i, :, c:c + 3] = 0.0 + s * z[:, col:col + 3]
+            col += 3
+
+
+__all__ = ["Hardware", "drive_jacobian_source", "prepare_hardware"]
