@@ -5,9 +5,9 @@ as long as loading a scenario and simulating it. ``ballbot simulate`` therefore 
 processes first: each imports matplotlib and draws a throw-away figure (fonts, caches) while the
 caller imports SciPy and simulates, then waits for the result folder's name on its standard
 input, reads the result back from the files just written (:func:`ballbot.exports.read_result_dir`:
-the CSV keeps every float exactly) and draws its share of the plots. With two processes on a
-machine with two or more cores, the import overlaps the simulation and the plots are drawn two at
-a time; they are the same as drawn in the caller's process.
+the CSV keeps every float exactly) and draws its share of the plots. The import overlaps the
+simulation, and with two processes (where there are cores for them, :func:`default_processes`)
+the plots are drawn two at a time. They are the same as drawn in the caller's process.
 
 Only a folder name and a share (``k n``: plots ``k, k + n, ...`` of
 :data:`ballbot.plotting.PLOT_NAMES`) cross the pipe; the processes read only files this package
@@ -29,8 +29,12 @@ class PlotJobError(RuntimeError):
 
 
 def default_processes() -> int:
-    """Two plot processes where there are two cores or more, else one."""
-    return 2 if (os.cpu_count() or 1) >= 2 else 1
+    """Two plot processes where there are four cores or more, else one.
+
+    On two cores a second plot process takes CPU from the simulation while it imports
+    matplotlib, and the plots come out no sooner (measured: the same wall time, 0.3 s more CPU).
+    """
+    return 2 if (os.cpu_count() or 1) >= 4 else 1
 
 
 class PlotJob:
