@@ -102,6 +102,24 @@ def test_noise_is_drawn_as_the_reference_draws_it(plant):
         np.testing.assert_array_equal(hw.h_noise[0, k], np.concatenate([angle, rate]))
 
 
+def test_kernel_wheel_speeds_and_table_columns(plant):
+    """The compiled W A(q) q_dot is Ballbot3D.wheel_speeds; the Python tables match the kernel."""
+    from ballbot.fastsim import sensors
+    from ballbot.fastsim.compiled import load_kernel
+
+    kernel = load_kernel(plant.options)
+    rng = np.random.default_rng(4)
+    out = np.empty(3)
+    for _ in range(50):
+        x = rng.normal(size=10)
+        kernel._wheel_speeds(x, plant.parameters, np.ascontiguousarray(plant.wheel_speed_matrix.T),
+                             out)
+        np.testing.assert_allclose(out, plant.wheel_speeds(x), rtol=1e-14, atol=1e-14)
+    names = ("H_AUG", "H_SENS", "H_PLANAR", "H_EXACT", "H_MDELAY", "H_CDELAY", "H_NA", "H_NR",
+             "H_COUNTS", "R_ABIAS", "R_RBIAS", "R_Q", "R_DT", "R_RADIUS")
+    assert [getattr(kernel, k) for k in names] == [getattr(sensors, "_" + k) for k in names]
+
+
 @pytest.mark.parametrize("integrator", ["rk4", "rk45"])
 @pytest.mark.parametrize("model", [NOISY, PLANAR], ids=["noisy", "planar-exact"])
 def test_sensors_and_delay_equal_reference(plant, ctrl, integrator, model):

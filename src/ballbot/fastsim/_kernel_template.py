@@ -955,7 +955,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                         for i in range(n_x):
                             if not math.isfinite(xn[i * L + j]):
                                 finite = False
-                    if aug[j]:  # the reference checks its augmented state
+                    if hw_on and aug[j]:  # the reference checks its augmented state
                         for i in range(n_u):
                             if not math.isfinite(zwn[j, i]):
                                 finite = False
@@ -1008,7 +1008,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                         v = xn[i * L + j]
                         xs[j, i] = v
                         x[i * L + j] = v
-                    if aug[j]:
+                    if hw_on and aug[j]:
                         for i in range(n_u):
                             zw[j, i] = zwn[j, i]
                     nsteps[j] += 1
@@ -1115,23 +1115,6 @@ def _initial_step(t0, y0, t_bound, max_step, f0, rtol, atol, T1, p1, dist, qbuf,
     return min(100.0 * h0, h1, interval, max_step), True
 
 
-@njit(**_JIT_NO_RC)
-def _dp_solution(y, ks, h, lo, hi, ynew):
-    """ynew[lo:hi]: the 5th-order solution of the Dormand-Prince step (scipy's y + h K^T B)."""
-    for i in range(lo, hi):
-        ynew[i] = y[i] + h * (ks[0][i] * _B1 + ks[2][i] * _B3 + ks[3][i] * _B4
-                              + ks[4][i] * _B5 + ks[5][i] * _B6)
-
-
-@njit(**_JIT_NO_RC)
-def _dp_scaled_error(y, ynew, ks, h, rtol, atol, lo, hi, tmp):
-    """tmp[lo:hi]: the error estimate h K^T E over scipy's scale atol + max(|y|, |ynew|) rtol."""
-    for i in range(lo, hi):
-        err = (ks[0][i] * _E1 + ks[2][i] * _E3 + ks[3][i] * _E4 + ks[4][i] * _E5
-               + ks[5][i] * _E6 + ks[6][i] * _E7) * h
-        tmp[i] = err / (atol + max(abs(y[i]), abs(ynew[i])) * rtol)
-
-
 @njit(**_JIT)
 def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, ks, ynew, tmp,
                   rk, scratch, cm):
@@ -1141,8 +1124,7 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
     or FAILED (y the last finite state at t_stop). ``cm[0]``: least cos(tilt) of the steps.
     y may be augmented by the wheel angles (longer than N_X): the error norm then covers them,
     as in the reference's augmented ODE. The stage states are formed for the first N_X entries
-    only (no derivative depends on the wheel angles); the other loops run over N_X, then over
-    the rest: a constant trip count for the state (a runtime one cost the plain path 2 %).
+    only: no derivative depends on the wheel angles.
     """
     n = y.shape[0]
     f = ks[7]
@@ -1177,9 +1159,7 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
             h = t_new - t
             h_abs = abs(h)
             k0 = ks[0]
-            for i in range(N_X):
-                k0[i] = f[i]
-            for i in range(N_X, n):
+            for i in range(n):
                 k0[i] = f[i]
             for i in range(N_X):
                 tmp[i] = y[i] + (k0[i] * _A21) * h
@@ -1203,12 +1183,15 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
                                  + ks[3][i] * _A64 + ks[4][i] * _A65) * h
             if not _deriv_checked(tmp, T1, p1, dist, qbuf, ks[5]):
                 return DIVERGED, t, h_abs, n_steps
-            _dp_solution(y, ks, h, 0, N_X, ynew)
-            _dp_solution(y, ks, h, N_X, n, ynew)
+            for i in range(n):
+                ynew[i] = y[i] + h * (k0[i] * _B1 + ks[2][i] * _B3 + ks[3][i] * _B4
+                                      + ks[4][i] * _B5 + ks[5][i] * _B6)
             if not _deriv_checked(ynew, T1, p1, dist, qbuf, ks[6]):
                 return DIVERGED, t, h_abs, n_steps
-            _dp_scaled_error(y, ynew, ks, h, rtol, atol, 0, N_X, tmp)
-            _dp_scaled_error(y, ynew, ks, h, rtol, atol, N_X, n, tmp)
+            for i in range(n):
+                err = (k0[i] * _E1 + ks[2][i] * _E3 + ks[3][i] * _E4 + ks[4][i] * _E5
+                       + ks[5][i] * _E6 + ks[6][i] * _E7) * h
+                tmp[i] = err / (atol + max(abs(y[i]), abs(ynew[i])) * rtol)
             error_norm = _rms(tmp, n)
             if error_norm < 1.0:
                 if error_norm == 0.0:
@@ -1223,10 +1206,7 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
                 h_abs *= max(_MIN_FACTOR, _SAFETY * error_norm ** (-0.2))
                 rejected = True
         n_steps += 1
-        for i in range(N_X):
-            if not math.isfinite(ynew[i]):
-                return DIVERGED, t, h_abs, n_steps
-        for i in range(N_X, n):
+        for i in range(n):
             if not math.isfinite(ynew[i]):
                 return DIVERGED, t, h_abs, n_steps
         cp = _cos_product(ynew[I_PHI], ynew[I_THETA])
@@ -1246,10 +1226,7 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
                     y[i] = ynew[i]
             return FELL, tf, h_abs, n_steps
         cm[0] = min(cm[0], cp)
-        for i in range(N_X):
-            y[i] = ynew[i]
-            f[i] = ks[6][i]
-        for i in range(N_X, n):
+        for i in range(n):
             y[i] = ynew[i]
             f[i] = ks[6][i]
         t = t_new
