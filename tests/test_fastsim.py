@@ -20,6 +20,7 @@ import pytest
 from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.registry import build_controller
 from ballbot.fastsim.linear_controller import NotLinearError, to_linear_controller
+from ballbot.metrics import summary_metrics
 from ballbot.params import Friction
 from ballbot.robotfile import load_robot
 from ballbot.scenarios import build_controller as scenario_controller
@@ -254,6 +255,13 @@ def test_friction_saturation_torque_pulse_and_lqr_equal_reference(rough_pham):
         assert np.any(np.abs(ref.commanded_inputs) >= limit - 1e-12)  # the limit was reached
         np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=1e-11)
         np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-9)
+        # commanded = the controller's output after its own clip, as the reference records it
+        # (not the unclipped linear command), so saturation metrics agree too
+        np.testing.assert_allclose(fast.commanded_inputs, ref.commanded_inputs, rtol=0.0,
+                                   atol=1e-9)
+        m_fast, m_ref = summary_metrics(fast), summary_metrics(ref)
+        for key in ("max_commanded_torque_Nm", "saturation_fraction"):
+            assert m_fast[key][0] == pytest.approx(m_ref[key][0], rel=1e-9, abs=1e-12), key
 
 
 def test_fall_is_detected_as_the_reference(pham, pham_plant):

@@ -226,7 +226,8 @@ def controller_update(first, y, r, xc, c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, 
         if not math.isfinite(acc):
             finite = False
         m = c_umax[i]
-        u_ctl[i] = min(max(acc, -m), m)
+        # a non-finite command stays non-finite (as numpy.clip leaves it): it is recorded so
+        u_ctl[i] = min(max(acc, -m), m) if math.isfinite(acc) else acc
         if abs(acc) > m:
             any_clipped = True
     for k in range(n_c):
@@ -784,7 +785,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             if aug[j]:
                 _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
             if record:
-                _record(rec_off, r, nrows[j], 0.0, xs[j], u_app[j], u_cmd[j], o_t, o_x, o_u,
+                _record(rec_off, r, nrows[j], 0.0, xs[j], u_app[j], u_ctl[j], o_t, o_x, o_u,
                         o_uc)
                 if aug[j]:
                     _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
@@ -814,7 +815,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                                    u_ctl[j])
             if not ok:
                 if record:
-                    _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_cmd[j], o_t, o_x, o_u,
+                    _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], o_t, o_x, o_u,
                             o_uc)
                     if aug[j]:
                         _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
@@ -839,7 +840,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
                     acc += wt[r, a, i] * u_app[j, i]
                 T[a * L + j] = acc
             if record:
-                _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_cmd[j], o_t, o_x, o_u,
+                _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], o_t, o_x, o_u,
                         o_uc)
                 if aug[j]:
                     _hw_record(rec_off, r, nrows[j], j, zw[j], mem[7][j], mem, hw[4])
@@ -1020,7 +1021,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             t_end[j] = t_final
         if t_end[j] > last_t[j]:
             if record:
-                _record(rec_off, r, nrows[j], t_end[j], xs[j], u_app[j], u_cmd[j], o_t, o_x,
+                _record(rec_off, r, nrows[j], t_end[j], xs[j], u_app[j], u_ctl[j], o_t, o_x,
                         o_u, o_uc)
                 if aug[j]:
                     _wheel_speeds(xs[j], pr[r], wt[r], mem[7][j])
@@ -1304,7 +1305,7 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
         if aug:
             _hw_apply(0, r, u_ctl, u_app, hw, mem)
         if record:
-            _record(rec_off, r, 0, 0.0, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+            _record(rec_off, r, 0, 0.0, y, u_app, u_ctl, o_t, o_x, o_u, o_uc)
             if aug:
                 _hw_record(rec_off, r, 0, 0, zw, mem[7][0], mem, hw[4])
         nrows = 1
@@ -1326,7 +1327,7 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
                                c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
         if not ok:
             if record:
-                _record(rec_off, r, nrows, t_k, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+                _record(rec_off, r, nrows, t_k, y, u_app, u_ctl, o_t, o_x, o_u, o_uc)
                 if aug:
                     _hw_record(rec_off, r, nrows, 0, zw, mem[7][0], mem, hw[4])
             nrows += 1
@@ -1341,7 +1342,7 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
         for i in range(n_u):
             umax = max(umax, abs(u_app[i]))
         if record:
-            _record(rec_off, r, nrows, t_k, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+            _record(rec_off, r, nrows, t_k, y, u_app, u_ctl, o_t, o_x, o_u, o_uc)
             if aug:
                 _hw_record(rec_off, r, nrows, 0, zw, mem[7][0], mem, hw[4])
         nrows += 1
@@ -1376,7 +1377,7 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
         cmin = min(cmin, _cos_product(y[I_PHI], y[I_THETA]))
     if t_end > last_t:
         if record:
-            _record(rec_off, r, nrows, t_end, y, u_app, u_cmd, o_t, o_x, o_u, o_uc)
+            _record(rec_off, r, nrows, t_end, y, u_app, u_ctl, o_t, o_x, o_u, o_uc)
             if aug:
                 _wheel_speeds(y, pr[r], wt[r], mem[7][0])
                 _hw_record(rec_off, r, nrows, 0, zw, mem[7][0], mem, hw[4])
