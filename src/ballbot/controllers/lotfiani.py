@@ -48,9 +48,9 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from ballbot.controllers.base import ReferenceSample
+from ballbot.controllers.discrete import zoh
 from ballbot.controllers.fuzzy import (
     DEFAULT_ERROR_SCALE,
     DEFAULT_OUTPUT_LIMIT,
@@ -538,15 +538,6 @@ def design_lotfiani_smc(
                    eta=float(eta), boundary_layer=float(boundary_layer))
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = A.shape[0], B.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = A
-    block[:n, n:] = B
-    e = scipy.linalg.expm(block * dt)
-    return e[:n, :n], e[:n, n:]
-
-
 def _closed_loop_eigenvalues(
     design: LotfianiDesign, robot: RobotParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -561,7 +552,7 @@ def _closed_loop_eigenvalues(
         dx[j] = eps
         K[:, j] = (ctrl.step(0.0, dx, ref) - ctrl.step(0.0, -dx, ref)) / (2.0 * eps)
     A_cl = lin.A + lin.B @ K
-    Ad, Bd = _zoh(lin.A, lin.B, design.dt)
+    Ad, Bd = zoh(lin.A, lin.B, design.dt)
     Ad_cl = Ad + Bd @ K
     t, y = list(_TILT_STATES), list(_YAW_STATES)
     return (_frozen(np.linalg.eigvals(A_cl[np.ix_(t, t)]).astype(complex)),

@@ -28,10 +28,9 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-import scipy.linalg
 
 from ballbot.controllers.base import ReferenceSample
-from ballbot.controllers.discrete import pushes_into_limit, wrap_angle
+from ballbot.controllers.discrete import pushes_into_limit, wrap_angle, zoh
 from ballbot.controllers.lqr import lqr
 from ballbot.drives import pham_motor_torque_matrix
 from ballbot.models.states import IX, N_X, STATE_NAMES, STATE_UNITS
@@ -639,21 +638,11 @@ def _design_plane(
     )
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation via the matrix exponential of [[A, B], [0, 0]]."""
-    n, m = A.shape[0], B.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = A
-    block[:n, n:] = B
-    e = scipy.linalg.expm(block * dt)
-    return e[:n, :n], e[:n, n:]
-
-
 def _sampled_plane_matrix(
     A4: np.ndarray, B4: np.ndarray, K_p: float, K_i: float, K: np.ndarray, dt: float
 ) -> np.ndarray:
     """Closed-loop transition matrix of [x4; x5] for the sampled controller."""
-    Ad, Bd = _zoh(A4, B4.reshape(4, 1), dt)
+    Ad, Bd = zoh(A4, B4.reshape(4, 1), dt)
     # u = -(k_pi + K_p K4) x4 + (K_i - K_p K5) x5;  x5+ = x5 - dt K [x4; x5]
     k_pi = np.array([K_i, 0.0, K_p, 0.0])
     F = np.append(-(k_pi + K_p * K[:4]), K_i - K_p * K[4])
@@ -690,7 +679,7 @@ def _design_yaw(
         K_pz, K_dz = (float(v) for v in gains)
         w = z = None
     A2 = np.array([[0.0, 1.0], [a_psi + b * K_pz, a_rate + b * K_dz]])
-    Ad, Bd = _zoh(np.array([[0.0, 1.0], [a_psi, a_rate]]), np.array([[0.0], [b]]), dt)
+    Ad, Bd = zoh(np.array([[0.0, 1.0], [a_psi, a_rate]]), np.array([[0.0], [b]]), dt)
     Md = Ad + Bd @ np.array([[K_pz, K_dz]])
     return YawDesign(
         b=b, a_psi=a_psi, a_rate=a_rate, K_pz=float(K_pz), K_dz=float(K_dz), omega=w, zeta=z,
@@ -763,7 +752,7 @@ def closed_loop_matrix(
     F_u, F_v = feedback_matrices(design)
     Bv = B @ design.motor_torque_matrix
     if sampled:
-        A, Bv = _zoh(A, Bv, design.dt)
+        A, Bv = zoh(A, Bv, design.dt)
     top = np.hstack([A, np.zeros((N_X, 2))]) + Bv @ F_u
     if sampled:
         bottom = np.hstack([np.zeros((2, N_X)), np.eye(2)]) + design.dt * F_v

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from ballbot.controllers.base import ReferenceSample
+from ballbot.controllers.discrete import zoh
 from ballbot.controllers.lqr import dlqr
 from ballbot.models.states import IX, STATE_NAMES
 from ballbot.params import RobotParams
@@ -143,7 +143,7 @@ def design_full_lqr(
     if Q.shape != (len(STATE_NAMES),) * 2 or R.shape != (n_u, n_u):
         raise ValueError(f"Q must be 10 x 10 and R {n_u} x {n_u}")
     a, b = lin.A[np.ix_(keep, keep)], lin.B[keep]
-    ad, bd = _zoh(a, b, dt)
+    ad, bd = zoh(a, b, dt)
     q = Q[np.ix_(keep, keep)]
     k_small, _, e = dlqr(ad, bd, q, R)
     K = np.zeros((n_u, len(STATE_NAMES)))
@@ -153,15 +153,6 @@ def design_full_lqr(
         dt=dt, eigenvalues_discrete=e, eigenvalues_continuous=np.log(e.astype(complex)) / dt,
         u0=np.asarray(lin.u0, dtype=float),
     )
-
-
-def _zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization via the block matrix exponential."""
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
-    e = scipy.linalg.expm(block * dt)
-    return e[:n, :n], e[:n, n:]
 
 
 def yaw_aligned_error(error: np.ndarray, psi: float) -> np.ndarray:

@@ -41,10 +41,9 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
-import scipy.linalg
 
 from ballbot.controllers.base import ReferenceSample
-from ballbot.controllers.discrete import pushes_into_limit, wrap_angle
+from ballbot.controllers.discrete import pushes_into_limit, wrap_angle, zoh
 from ballbot.controllers.lqr import lqr
 from ballbot.controllers.registry import ControllerKind, build_design_plant, register
 from ballbot.controllers.state_feedback import reference_state, yaw_aligned_error
@@ -136,16 +135,6 @@ def _frozen(a: Any) -> np.ndarray:
 
 def _complex_list(values: np.ndarray) -> list[list[float]]:
     return [[float(np.real(z)), float(np.imag(z))] for z in values]
-
-
-def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation via the matrix exponential of [[A, B], [0, 0]]."""
-    n, m = A.shape[0], B.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = A
-    block[:n, n:] = B
-    e = scipy.linalg.expm(block * dt)
-    return e[:n, :n], e[:n, n:]
 
 
 def input_matrix() -> np.ndarray:
@@ -418,7 +407,7 @@ def _design_loop(loop: str, A: np.ndarray, b: np.ndarray, Q: np.ndarray, R: floa
     Acl[:n, :n] = A + np.outer(b, F)
     Acl[:n, n] = b * sign * K_I
     Acl[n, :n] = -c
-    Ad, Bd = _zoh(A, b.reshape(n, 1), dt)
+    Ad, Bd = zoh(A, b.reshape(n, 1), dt)
     Md = np.zeros((n + 1, n + 1))
     Md[:n, :n] = Ad + Bd @ F.reshape(1, n)
     Md[:n, n] = Bd[:, 0] * sign * K_I
@@ -591,7 +580,7 @@ def closed_loop_matrix(design: ZhouMultiLoopDesign, A: np.ndarray, B: np.ndarray
         raise ValueError(f"A, B must have shapes (10, 10), (10, 3); got {A.shape}, {B.shape}")
     F_u, F_w = feedback_matrices(design)
     if sampled:
-        A, B = _zoh(A, B, design.dt)
+        A, B = zoh(A, B, design.dt)
     top = np.hstack([A, np.zeros((N_X, 3))]) + B @ F_u
     bottom = np.hstack([np.zeros((3, N_X)), np.eye(3)]) + design.dt * F_w if sampled else F_w
     return np.vstack([top, bottom])

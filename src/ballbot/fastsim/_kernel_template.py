@@ -320,7 +320,7 @@ def _brentq(kind, a, b, xtol, rtol, maxiter, ctx_x, ctx_t, ctx_p, ctx_q, ctx_dis
 
 @njit(**_JIT)
 def _crossing(kind, a, b, ctx_x, ctx_t, ctx_p, ctx_q, ctx_dist, ctx_rk, scratch):
-    """As ballbot.simulation.simulate._crossing: b if the root cannot be bracketed."""
+    """As ballbot.simulation.loop._crossing: b if the root cannot be bracketed."""
     ga = _margin_at(kind, a, ctx_x, ctx_t, ctx_p, ctx_q, ctx_dist, ctx_rk, scratch)
     if not math.isfinite(ga) or ga < 0.0:
         return b
