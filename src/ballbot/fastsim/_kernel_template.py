@@ -76,6 +76,35 @@ def external_jacobians(x, p):
 def drive_jacobian(x, p):
     """A = d omega_rel / d q_dot, 3 x N_Q row-major, as a tuple of floats (wheel speeds)."""
     raise NotImplementedError
+
+
+# The controller the loops sample: 0 the discrete LTI system (controller_update), 1 Lotfiani's
+# CTM / SMC (lotfiani_update). A compile-time constant, so that numba prunes the other branch
+# and a kernel module compiles only its own controller (the LTI path is unchanged by the other).
+CONTROLLER = 0
+# With CONTROLLER = 1 only: the layout of the per-run rows lf (ballbot.fastsim.lotfiani.FIELDS)
+# and the controller's internal (nominal) model, 5 DOF, evaluated with lfp = [p (N_P), W^T].
+LF_LAW, LF_K_P, LF_K_V, LF_LAMBDA, LF_ETA, LF_BOUNDARY_LAYER, LF_ERROR_SCALE = range(7)
+LF_RATE_SCALE, LF_BALL_RADIUS, LF_TORQUE_LIMIT, LF_PEAKS = range(7, 11)
+I_PHID, I_THETAD = 7, 8
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def nom_mass_matrix(x, p):
+    """Lower triangle of the nominal model's M (5 x 5), row by row, as floats."""
+    raise NotImplementedError
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def nom_forcing(x, T, p):
+    """The nominal model's F(x, T) (5), as floats."""
+    raise NotImplementedError
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def nom_drive_jacobian(x, p):
+    """The nominal model's A = d omega_rel / d q_dot, 3 x 5 row-major, as floats."""
+    raise NotImplementedError
 # <<< model
 
 OK, FELL, DIVERGED, FAILED = 0, 1, 2, 3
@@ -254,6 +283,211 @@ def controller_update(first, y, r, xc, c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, 
                 xc[k] += s * dxc[q] + c * dxc[k]
         else:
             xc[k] += dxc[k]
+    return finite
+
+
+# --------------------------------------------------------------------------- Lotfiani
+@njit(**_JIT_NO_RC)
+def _solve_small(a, b, n, m):
+    """b[:n, :m] <- a[:n, :n]^-1 b[:n, :m]: Gaussian elimination with partial pivoting.
+
+    ``a`` is overwritten. numpy.linalg.solve (LAPACK getrf/getrs) pivots the same way but may
+    order its sums differently: the results agree to rounding, not bitwise. A zero pivot gives
+    non-finite values (the loop then reports 'failed', where the reference raises).
+    """
+    for k in range(n):
+        piv = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                piv = i
+        if piv != k:
+            for j in range(n):
+                tmp = a[k, j]
+                a[k, j] = a[piv, j]
+                a[piv, j] = tmp
+            for j in range(m):
+                tmp = b[k, j]
+                b[k, j] = b[piv, j]
+                b[piv, j] = tmp
+        for i in range(k + 1, n):
+            f = a[i, k] / a[k, k]
+            for j in range(k + 1, n):
+                a[i, j] -= f * a[k, j]
+            for j in range(m):
+                b[i, j] -= f * b[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(m):
+            acc = b[k, j]
+            for i in range(k + 1, n):
+                acc -= a[k, i] * b[i, j]
+            b[k, j] = acc / a[k, k]
+
+
+@njit(**_JIT_NO_RC)
+def _fuzzy(e, e_dot, lf):
+    """ballbot.controllers.fuzzy.FuzzyPlanner.__call__ for one axis [rad].
+
+    Memberships as _memberships_fast (``max(0, 1 - |u - k|)``, ``u = 2 (clip(z) + 1)``); rule
+    (i, j) concludes peak i + j; ``(a T b) / (sum a sum b)`` with the sums in NumPy's order
+    (a T first, then the product with b).
+    """
+    za = e / lf[LF_ERROR_SCALE]
+    zb = e_dot / lf[LF_RATE_SCALE]
+    ua = 2.0 * (min(max(za, -1.0), 1.0) + 1.0)
+    ub = 2.0 * (min(max(zb, -1.0), 1.0) + 1.0)
+    num = 0.0
+    sa = 0.0
+    sb = 0.0
+    for i in range(5):
+        sa += max(0.0, 1.0 - abs(ua - i))
+    for j in range(5):
+        bj = max(0.0, 1.0 - abs(ub - j))
+        sb += bj
+        c = 0.0
+        for i in range(5):
+            c += max(0.0, 1.0 - abs(ua - i)) * lf[LF_PEAKS + i + j]
+        num += c * bj
+    return num / (sa * sb)
+
+
+@njit(**_JIT_NO_RC)
+def lotfiani_update(y, r, lf, lfp, ws, u_cmd, u_ctl):
+    """One sample of Lotfiani's controller: planner, CTM or SMC law, eq. (17), clip.
+
+    As ballbot.controllers.lotfiani.LotfianiController.step (without a prescribed body
+    reference): the sphere-angle errors ``[-(y_ref - y) / r, (x_ref - x) / r]`` and their rates
+    feed the planner, whose output is the body-angle set point (``q_d_dot = q_d_ddot = 0``);
+    the law gives v; partial_feedback_linearization on the nominal model (nom_*, parameters
+    lfp) gives ``tau = B_a^-1 (M_bar v + H_bar)``; ``u_ctl`` is tau clipped to the controller's
+    limit. ``ws`` is scratch of shape (8, 5, 5). Returns False if tau is not finite.
+    """
+    rad = lf[LF_BALL_RADIUS]
+    qd0 = _fuzzy(-(r[1] - y[I_Y]) / rad, -(r[3] - y[I_YD]) / rad, lf)
+    qd1 = _fuzzy((r[0] - y[I_X]) / rad, (r[2] - y[I_XD]) / rad, lf)
+    q0 = y[I_PHI]
+    q1 = y[I_THETA]
+    w0 = y[I_PHID]
+    w1 = y[I_THETAD]
+    if lf[LF_LAW] == 1.0:  # SMC, eq. (18)-(19): q~ = q - q_d, s = q~_dot + lambda q~
+        lam = lf[LF_LAMBDA]
+        eta = lf[LF_ETA]
+        t0 = q0 - qd0
+        t1 = q1 - qd1
+        td0 = w0 - 0.0
+        td1 = w1 - 0.0
+        s0 = td0 + lam * t0
+        s1 = td1 + lam * t1
+        v0 = 0.0 - lam * td0 - eta * min(max(s0 / lf[LF_BOUNDARY_LAYER], -1.0), 1.0)
+        v1 = 0.0 - lam * td1 - eta * min(max(s1 / lf[LF_BOUNDARY_LAYER], -1.0), 1.0)
+    else:  # CTM, eq. (16)
+        v0 = 0.0 + lf[LF_K_V] * (0.0 - w0) + lf[LF_K_P] * (qd0 - q0)
+        v1 = 0.0 + lf[LF_K_V] * (0.0 - w1) + lf[LF_K_P] * (qd1 - q1)
+    # The nominal model in q = [x, y, phi, theta, psi]: M, h = -F(x, 0), B = A^T W^T.
+    mm = nom_mass_matrix(y, lfp)
+    ff = nom_forcing(y, (0.0, 0.0, 0.0), lfp)
+    aa = nom_drive_jacobian(y, lfp)
+    m_full = ws[0]
+    pm = ws[1]
+    mp = ws[2]
+    pmat = ws[3]
+    vec = ws[4]    # rows: 0 h, 1 h', 2..3 B^T, 4 scratch
+    bp = ws[5]     # B' (5 x 2)
+    sa = ws[6]
+    sb = ws[7]
+    k = 0
+    for i in range(5):
+        for j in range(i + 1):
+            m_full[i, j] = mm[k]
+            m_full[j, i] = mm[k]
+            k += 1
+    for i in range(5):
+        vec[0, i] = -ff[i]
+        for c in range(2):
+            acc = 0.0
+            for a in range(3):
+                acc += aa[a * 5 + i] * lfp[N_P + a * 2 + c]
+            vec[2 + c, i] = acc
+    # P: q = P q', q' = [phi, theta, psi, s_1, s_2] (partition_matrix)
+    for i in range(5):
+        for j in range(5):
+            pmat[i, j] = 0.0
+    pmat[0, 1] = rad
+    pmat[0, 4] = -rad
+    pmat[1, 0] = -rad
+    pmat[1, 3] = rad
+    pmat[2, 0] = 1.0
+    pmat[3, 1] = 1.0
+    pmat[4, 2] = 1.0
+    # M' = (P^T M) P, h' = P^T h, B' = P^T B
+    for i in range(5):
+        for j in range(5):
+            acc = 0.0
+            for m in range(5):
+                acc += pmat[m, i] * m_full[m, j]
+            pm[i, j] = acc
+    for i in range(5):
+        for j in range(5):
+            acc = 0.0
+            for m in range(5):
+                acc += pm[i, m] * pmat[m, j]
+            mp[i, j] = acc
+        acc = 0.0
+        for m in range(5):
+            acc += pmat[m, i] * vec[0, m]
+        vec[1, i] = acc
+        for c in range(2):
+            acc = 0.0
+            for m in range(5):
+                acc += pmat[m, i] * vec[2 + c, m]
+            bp[i, c] = acc
+    # X = B'_u B'_a^-1: solve B'_a^T X^T = B'_u^T
+    for i in range(2):
+        for j in range(2):
+            sa[i, j] = bp[3 + j, i]
+        for j in range(3):
+            sb[i, j] = bp[j, i]
+    _solve_small(sa, sb, 2, 3)  # sb[:2, :3] = X^T
+    # [M_c, h_u] and M_z of N M' (rows phi, theta, psi), then M_z^-1 [M_c, h_u] -> sb
+    for i in range(3):
+        x0_ = sb[0, i]
+        x1_ = sb[1, i]
+        for c in range(5):
+            u = mp[i, c] - (x0_ * mp[3, c] + x1_ * mp[4, c])
+            if c < 2:
+                pm[i, c] = u        # M_c
+            else:
+                sa[i, c - 2] = u    # M_z
+        pm[i, 2] = vec[1, i] - (x0_ * vec[1, 3] + x1_ * vec[1, 4])   # h_u
+    for i in range(3):
+        for c in range(3):
+            sb[i, c] = pm[i, c]
+    _solve_small(sa, sb, 3, 3)  # sb[:3, :2] = G, sb[:3, 2] = g
+    # rhs = M_bar v + H_bar; tau = B'_a^-1 rhs
+    for i in range(2):
+        mb0 = mp[3 + i, 0] - (mp[3 + i, 2] * sb[0, 0] + mp[3 + i, 3] * sb[1, 0]
+                              + mp[3 + i, 4] * sb[2, 0])
+        mb1 = mp[3 + i, 1] - (mp[3 + i, 2] * sb[0, 1] + mp[3 + i, 3] * sb[1, 1]
+                              + mp[3 + i, 4] * sb[2, 1])
+        hb = vec[1, 3 + i] - (mp[3 + i, 2] * sb[0, 2] + mp[3 + i, 3] * sb[1, 2]
+                              + mp[3 + i, 4] * sb[2, 2])
+        vec[4, i] = (mb0 * v0 + mb1 * v1) + hb
+    for i in range(2):
+        for j in range(2):
+            sa[i, j] = bp[3 + i, j]
+        sb[i, 0] = vec[4, i]
+    _solve_small(sa, sb, 2, 1)
+    lim = lf[LF_TORQUE_LIMIT]
+    finite = True
+    for i in range(2):
+        tau = sb[i, 0]
+        u_cmd[i] = tau
+        if math.isfinite(tau):
+            u_ctl[i] = min(max(tau, -lim), lim)
+        else:  # numpy.clip keeps a non-finite command: it is recorded so
+            u_ctl[i] = tau
+            finite = False
     return finite
 
 
@@ -702,6 +936,7 @@ def _hw_record(rec_off, r, row, j, wa, speeds, mem, o_sig):
 def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, rec_off,
                   x0s, pr, wt, lim, cos_fall,
                   c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, c_xc0, c_x0, c_flags, c_pair,
+                  lf, lfp,
                   d_n, d_start, d_end, d_force, d_height, d_torque,
                   o_status, o_tend, o_xend, o_cmin, o_umax, o_nsteps, o_nrows,
                   record, o_t, o_x, o_u, o_uc, hw_on, hw):
@@ -734,6 +969,7 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
     wbuf = np.empty(n_w)
     dxc = np.empty(max(n_c, 1))
     xhb = np.empty(max(n_c, 1))
+    ws = np.empty((8, 5, 5) if CONTROLLER == 1 else (0, 5, 5))  # lotfiani_update's scratch
     alive = np.zeros(L, dtype=np.bool_)
     status = np.zeros(L, dtype=np.int64)
     t_end = np.zeros(L)
@@ -776,10 +1012,13 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             if aug[j]:
                 _hw_measure(j, r, xs[j], zw[j], pr[r], wt[r], x0s, hw, mem)
                 yv = mem[9][j]
-            ok = controller_update(first, yv, refs[i0], xc[j, :n_c], c_ad[r], c_b[r],
-                                   c_c[r], c_d[r], c_u0[r], c_umax[r], c_aw[r], c_xc0[r],
-                                   c_x0[r], c_flags[r], c_pair[r], wbuf, xhb, dxc, u_cmd[j],
-                                   u_ctl[j])
+            if CONTROLLER == 1:
+                ok = lotfiani_update(yv, refs[i0], lf[r], lfp[r], ws, u_cmd[j], u_ctl[j])
+            else:
+                ok = controller_update(first, yv, refs[i0], xc[j, :n_c], c_ad[r], c_b[r],
+                                       c_c[r], c_d[r], c_u0[r], c_umax[r], c_aw[r], c_xc0[r],
+                                       c_x0[r], c_flags[r], c_pair[r], wbuf, xhb, dxc, u_cmd[j],
+                                       u_ctl[j])
             for i in range(n_u):
                 u_app[j, i] = min(max(u_ctl[j, i], -lim[r, i]), lim[r, i]) if ok else 0.0
             if aug[j]:
@@ -809,10 +1048,13 @@ def run_block_rk4(L, runs, i0, i1, it0, it1, iseg0, iseg1, st0, st1, sn, refs, r
             if aug[j]:
                 _hw_measure(j, r, xs[j], zw[j], pr[r], wt[r], x0s, hw, mem)
                 yv = mem[9][j]
-            ok = controller_update(k == i0, yv, refs[k], xc[j, :n_c], c_ad[r], c_b[r],
-                                   c_c[r], c_d[r], c_u0[r], c_umax[r], c_aw[r], c_xc0[r],
-                                   c_x0[r], c_flags[r], c_pair[r], wbuf, xhb, dxc, u_cmd[j],
-                                   u_ctl[j])
+            if CONTROLLER == 1:
+                ok = lotfiani_update(yv, refs[k], lf[r], lfp[r], ws, u_cmd[j], u_ctl[j])
+            else:
+                ok = controller_update(k == i0, yv, refs[k], xc[j, :n_c], c_ad[r], c_b[r],
+                                       c_c[r], c_d[r], c_u0[r], c_umax[r], c_aw[r], c_xc0[r],
+                                       c_x0[r], c_flags[r], c_pair[r], wbuf, xhb, dxc, u_cmd[j],
+                                       u_ctl[j])
             if not ok:
                 if record:
                     _record(rec_off, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], o_t, o_x, o_u,
@@ -1238,6 +1480,7 @@ def _rk45_segment(t0, t1, y, h_hint, rtol, atol, max_step, T1, p1, dist, qbuf, k
 def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rtol, atol,
                  max_step, x0s, pr, wt, lim, cos_fall,
                  c_ad, c_b, c_c, c_d, c_u0, c_umax, c_aw, c_xc0, c_x0, c_flags, c_pair,
+                 lf, lfp,
                  d_n, d_start, d_end, d_force, d_height, d_torque,
                  o_status, o_tend, o_xend, o_cmin, o_umax, o_nsteps, o_nrows,
                  record, o_t, o_x, o_u, o_uc, hw_on, hw):
@@ -1266,6 +1509,7 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
     wbuf = np.empty(n_w)
     dxc = np.empty(max(n_c, 1))
     xhb = np.empty(max(n_c, 1))
+    ws = np.empty((8, 5, 5) if CONTROLLER == 1 else (0, 5, 5))  # lotfiani_update's scratch
     T1 = np.zeros(3)
     qbuf = np.zeros(N_Q)
     ks = np.empty((8, n_z))
@@ -1296,10 +1540,13 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
         if aug:
             _hw_measure(0, r, y, zw, pr[r], wt[r], x0s, hw, mem)
             yv = mem[9][0]
-        ok = controller_update(first, yv, refs[i0], xc2[0, :n_c], c_ad[r], c_b[r],
-                               c_c[r], c_d[r],
-                               c_u0[r], c_umax[r], c_aw[r], c_xc0[r], c_x0[r], c_flags[r],
-                               c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
+        if CONTROLLER == 1:
+            ok = lotfiani_update(yv, refs[i0], lf[r], lfp[r], ws, u_cmd, u_ctl)
+        else:
+            ok = controller_update(first, yv, refs[i0], xc2[0, :n_c], c_ad[r], c_b[r],
+                                   c_c[r], c_d[r],
+                                   c_u0[r], c_umax[r], c_aw[r], c_xc0[r], c_x0[r], c_flags[r],
+                                   c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
         for i in range(n_u):
             u_app[i] = min(max(u_ctl[i], -lim[r, i]), lim[r, i]) if ok else 0.0
         if aug:
@@ -1321,10 +1568,13 @@ def run_one_rk45(r, i0, i1, it0, it1, iseg0, iseg1, st0, st1, refs, rec_off, rto
         if aug:
             _hw_measure(0, r, y, zw, pr[r], wt[r], x0s, hw, mem)
             yv = mem[9][0]
-        ok = controller_update(k == i0, yv, refs[k], xc2[0, :n_c], c_ad[r], c_b[r],
-                               c_c[r], c_d[r],
-                               c_u0[r], c_umax[r], c_aw[r], c_xc0[r], c_x0[r], c_flags[r],
-                               c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
+        if CONTROLLER == 1:
+            ok = lotfiani_update(yv, refs[k], lf[r], lfp[r], ws, u_cmd, u_ctl)
+        else:
+            ok = controller_update(k == i0, yv, refs[k], xc2[0, :n_c], c_ad[r], c_b[r],
+                                   c_c[r], c_d[r],
+                                   c_u0[r], c_umax[r], c_aw[r], c_xc0[r], c_x0[r], c_flags[r],
+                                   c_pair[r], wbuf, xhb, dxc, u_cmd, u_ctl)
         if not ok:
             if record:
                 _record(rec_off, r, nrows, t_k, y, u_app, u_ctl, o_t, o_x, o_u, o_uc)

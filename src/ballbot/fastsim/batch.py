@@ -49,6 +49,7 @@ from ballbot.fastsim.linear_controller import (
     reference_vector,
     to_linear_controller,
 )
+from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
 
 INTEGRATORS = ("rk4", "rk45")
@@ -303,6 +304,51 @@ def _robot_arrays(plant: Any, robots: Sequence[Any] | None, parameters: Any,
     return np.ascontiguousarray(pr), wt, [plant.robot.name] * n
 
 
+def fast_controller(controller: Any, robot: Any = None) -> LinearController | LotfianiForm:
+    """The compiled loop's form of a controller: its LTI form, or a Lotfiani controller's data.
+
+    Raises
+    ------
+    NotLinearError
+        For a controller that is neither (it runs in ``ballbot.simulation.simulate``).
+    """
+    if is_lotfiani(controller):
+        return (controller if isinstance(controller, LotfianiForm)
+                else to_lotfiani_form(controller, robot))
+    return to_linear_controller(controller, robot)
+
+
+def _lotfiani_arrays(ctrls: list[LotfianiForm], n_u: int) -> tuple[dict[str, np.ndarray], Any]:
+    """(LTI arrays of size zero, lf, lfp) for a batch of Lotfiani controllers, and their model.
+
+    The kernel variant never reads the LTI arrays (its branch is compiled out), but they keep
+    the one argument list of both variants.
+    """
+    first = ctrls[0]
+    for c in ctrls:
+        if c.dt != first.dt:
+            raise BallbotInputError(f"all controllers of a batch must share one sample period "
+                                    f"(got {c.dt} s and {first.dt} s)")
+        if c.nominal_options != first.nominal_options:
+            raise BallbotInputError(
+                "all Lotfiani controllers of a batch must have internal models of one structure "
+                "(friction in all or in none)")
+    if first.n_u != n_u:
+        raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
+                                "inputs")
+    n = len(ctrls)
+    f8, i8 = np.float64, np.int64
+    arr = {"c_ad": np.zeros((n, 0, 0)), "c_b": np.zeros((n, 0, 16)),
+           "c_c": np.zeros((n, n_u, 0)), "c_d": np.zeros((n, n_u, 16)),
+           "c_u0": np.zeros((n, n_u)), "c_umax": np.full((n, n_u), np.inf, f8),
+           "c_aw": np.zeros((n, n_u, 0)), "c_xc0": np.zeros((n, 0)),
+           "c_x0": np.zeros((n, 0, 10)), "c_flags": np.zeros((n, 3), i8),
+           "c_pair": np.zeros((n, 0, 2), i8),
+           "lf": np.ascontiguousarray(np.stack([c.real for c in ctrls])),
+           "lfp": np.ascontiguousarray(np.stack([c.nominal for c in ctrls]))}
+    return arr, first.nominal_options
+
+
 def _controller_arrays(ctrls: list[LinearController], n_u: int) -> dict[str, np.ndarray]:
     first = ctrls[0]
     for c in ctrls:
@@ -316,7 +362,10 @@ def _controller_arrays(ctrls: list[LinearController], n_u: int) -> dict[str, np.
         raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
                                 "inputs")
     parts = [c.arrays() for c in ctrls]
-    return {k: np.ascontiguousarray(np.stack([p[k] for p in parts])) for k in parts[0]}
+    out = {k: np.ascontiguousarray(np.stack([p[k] for p in parts])) for k in parts[0]}
+    out["lf"] = np.zeros((len(ctrls), 0))
+    out["lfp"] = np.zeros((len(ctrls), 0))
+    return out
 
 
 def _disturbance_arrays(dists: list[tuple[Any, ...]]) -> dict[str, np.ndarray]:
@@ -482,15 +531,23 @@ def simulate_batch(
     if controllers is not None:
         if controller is not None:
             raise BallbotInputError("give controller or controllers, not both")
-        ctrls = [to_linear_controller(c, plant.robot) for c in _per_run(list(controllers), n,
-                                                                         "controllers")]
+        ctrls = [fast_controller(c, plant.robot) for c in _per_run(list(controllers), n,
+                                                                   "controllers")]
     elif controller is not None:
-        ctrls = [to_linear_controller(controller, plant.robot)] * n
+        ctrls = [fast_controller(controller, plant.robot)] * n
     else:
         raise BallbotInputError("a controller is required")
     dt = ctrls[0].dt
     pr, wt, robot_names = _robot_arrays(plant, robots, parameters, n)
-    carr = _controller_arrays(ctrls, n_u)
+    n_lotfiani = sum(isinstance(c, LotfianiForm) for c in ctrls)
+    nominal = None
+    if n_lotfiani == 0:
+        carr = _controller_arrays(ctrls, n_u)
+    elif n_lotfiani == n:
+        carr, nominal = _lotfiani_arrays(ctrls, n_u)
+    else:
+        raise BallbotInputError("a batch runs linear controllers or Lotfiani controllers, not "
+                                "both (one kernel variant per batch)")
     dists = _disturbance_lists(disturbances, n)
     darr = _disturbance_arrays(dists)
     lim = _limits(torque_limit, n, n_u)
@@ -578,10 +635,11 @@ def simulate_batch(
         o_uc = np.zeros((0, 0, n_u))
         o_sig = np.zeros((0, 0, hw.n_signals))
     o_nsamp = np.zeros(n, np.int64)
-    kernel = load_kernel(plant.options)
+    kernel = load_kernel(plant.options, nominal=nominal)
     common = (x0a.copy(), pr, wt, lim, cos_fall,
               carr["c_ad"], carr["c_b"], carr["c_c"], carr["c_d"], carr["c_u0"], carr["c_umax"],
               carr["c_aw"], carr["c_xc0"], carr["c_x0"], carr["c_flags"], carr["c_pair"],
+              carr["lf"], carr["lfp"],
               darr["d_n"], darr["d_start"], darr["d_end"], darr["d_force"], darr["d_height"],
               darr["d_torque"],
               out["o_status"], out["o_tend"], out["o_xend"], out["o_cmin"], out["o_umax"],
@@ -663,11 +721,13 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
                     # backlash) are only in the reference simulator
                     or getattr(scenario, "actuators", None) is not None):
                 raise NotImplementedError  # not in the compiled loop
-            lti = to_linear_controller(build_controller(design))
+            lti = fast_controller(build_controller(design))
             plant = build_plant(scenario.robot, scenario.model)
+            sizes = (("lotfiani", lti.nominal_options) if isinstance(lti, LotfianiForm)
+                     else (lti.n_c, lti.n_u, lti.n_y))
             key = (plant.options, lti.dt, scenario.duration, repr(scenario.reference),
                    scenario.fall_tilt, effective_torque_limit(scenario), scenario.integrator,
-                   lti.n_c, lti.n_u, lti.n_y)
+                   *sizes)
             batches.setdefault(key, []).append((i, plant, lti))
         except Exception:  # not for the fast path: the reference simulator runs it
             try:

@@ -80,6 +80,7 @@ INSTALL_HINT = ("the compiled fast path needs numba: pip install 'ballbot[fast]'
 _TEMPLATE = Path(__file__).with_name("_kernel_template.py")
 _SCHEDULE = Path(__file__).with_name("schedule.py")  # orders the printed statements: key
 _SENSORS = Path(__file__).with_name("sensors.py")  # prints drive_jacobian: part of the key
+_LOTFIANI = Path(__file__).with_name("lotfiani.py")  # prints the LF_* layout: part of the key
 _BEGIN = "# >>> model"
 _END = "# <<< model"
 _ARRAYS = ("x", "T", "Q", "p")
@@ -298,6 +299,51 @@ def _function(module_source: str, name: str) -> ast.FunctionDef:
     raise RuntimeError(f"generated module has no function '{name}'")
 
 
+def tuple_function_source(module_text: str, name: str, jit_line: str,
+                          rename: str | None = None) -> str:
+    """numba source of a generated function that returns a tuple of expressions.
+
+    The statements as generated; the returned entries wrapped in ``float()`` so that the tuple
+    is homogeneous (the generated code writes constants such as ``-1``), which numba indexes at
+    run time. ``rename`` gives the function another name (the nominal model's ``nom_*``).
+    """
+    fn = _function(module_text, name)
+    ret = fn.body[-1]
+    if not (isinstance(ret, ast.Return) and isinstance(ret.value, ast.Tuple)):
+        raise RuntimeError(f"generated {name} must end with 'return (...)'")
+    ret.value.elts = [ast.Call(func=ast.Name(id="float", ctx=ast.Load()), args=[e], keywords=[])
+                      for e in ret.value.elts]
+    if rename is not None:
+        fn.name = rename
+    return jit_line + "\n" + ast.unparse(ast.fix_missing_locations(fn)) + "\n"
+
+
+def _controller_block(nominal: tuple[ModelOptions, tuple[str, str]] | None) -> str:
+    """``CONTROLLER`` and, for Lotfiani's controllers, the internal model's functions.
+
+    ``nominal``: the nominal model's options and generated module (file name, text), or None
+    for the LTI controller. The nominal model's ``mass_matrix``, ``forcing`` and
+    ``drive_jacobian`` are printed as ``nom_*``; they may have another structure (friction) than
+    the plant's, but always 5 DOF (the controller's model neglects the ball's spin).
+    """
+    if nominal is None:
+        return "CONTROLLER = 0\n"
+    from ballbot.fastsim.lotfiani import kernel_constants
+    from ballbot.models.states import IX
+
+    options, (model_file, text) = nominal
+    if options.n_q != 5:
+        raise BallbotInputError("the Lotfiani controller's internal model must have 5 DOF")
+    return (
+        f"CONTROLLER = 1\n# Nominal model: friction={options.friction}; generated from "
+        f"{model_file}.\n" + kernel_constants()
+        + f"I_PHID, I_THETAD = {IX['phi_dot']}, {IX['theta_dot']}\n\n\n"
+        + tuple_function_source(text, "mass_matrix", _JIT_LINE, "nom_mass_matrix") + "\n\n"
+        + tuple_function_source(text, "forcing", _JIT_LINE, "nom_forcing") + "\n\n"
+        + tuple_function_source(text, "drive_jacobian", _JIT_LINE, "nom_drive_jacobian")
+    )
+
+
 def _model_module_text(options: ModelOptions) -> tuple[str, str]:
     """(file name, source) of the model's generated module (derived first if needed)."""
     from ballbot.models import threed
@@ -306,7 +352,8 @@ def _model_module_text(options: ModelOptions) -> tuple[str, str]:
     return path.name, path.read_text(encoding="utf-8")
 
 
-def _model_block(options: ModelOptions, key: str, lanes: int, model: tuple[str, str]) -> str:
+def _model_block(options: ModelOptions, key: str, lanes: int, model: tuple[str, str],
+                 nominal: tuple[ModelOptions, tuple[str, str]] | None = None) -> str:
     from ballbot.fastsim.schedule import rk4_step_source
     from ballbot.fastsim.sensors import drive_jacobian_source
     from ballbot.models import threed
@@ -335,21 +382,23 @@ def _model_block(options: ModelOptions, key: str, lanes: int, model: tuple[str, 
         + step_src + "\n\n"
         + lanes_src + "\n\n"
         + _JIT_LINE + "\n" + ext + "\n\n\n"
-        + drive_jacobian_source(text, _JIT_LINE)
+        + drive_jacobian_source(text, _JIT_LINE) + "\n\n"
+        + _controller_block(nominal)
     )
 
 
 @functools.cache
 def _generator_digest() -> str:
     h = hashlib.sha256()
-    for path in (Path(__file__), _TEMPLATE, _SENSORS, _SCHEDULE):
+    for path in (Path(__file__), _TEMPLATE, _SENSORS, _SCHEDULE, _LOTFIANI):
         h.update(path.read_bytes())
     return h.hexdigest()
 
 
 @functools.cache
-def kernel_key(options: ModelOptions, lanes: int = LANES) -> str:
-    """Cache key of the kernel module of ``options``."""
+def kernel_key(options: ModelOptions, lanes: int = LANES,
+               nominal: ModelOptions | None = None) -> str:
+    """Cache key of the kernel module of ``options`` (and of a Lotfiani ``nominal`` model)."""
     from ballbot.models import codegen
 
     numba = require_numba()
@@ -357,11 +406,14 @@ def kernel_key(options: ModelOptions, lanes: int = LANES) -> str:
         "model": "fastsim-threed", "generator_version": GENERATOR_VERSION,
         "model_key": options.key(), "lanes": lanes, "numba": numba.__version__,
         "source_sha256": _generator_digest(),
+        "controller": "lti" if nominal is None else "lotfiani:" + nominal.key(),
     })
 
 
 def kernel_source(options: ModelOptions, key: str | None = None, lanes: int = LANES,
-                  model: tuple[str, str] | None = None) -> str:
+                  model: tuple[str, str] | None = None,
+                  nominal: ModelOptions | None = None,
+                  nominal_model: tuple[str, str] | None = None) -> str:
     """Text of the kernel module: the template with the model's compiled functions in it.
 
     Parameters
@@ -373,9 +425,18 @@ def kernel_source(options: ModelOptions, key: str | None = None, lanes: int = LA
         Rollouts per vectorised block.
     model : (str, str), optional
         File name and text of the model's generated module (read here by default).
+    nominal : ModelOptions, optional
+        The internal model of a Lotfiani controller: the kernel variant that samples
+        ``lotfiani_update`` (``CONTROLLER = 1``) with this model's functions. None: the LTI
+        controller (``CONTROLLER = 0``).
+    nominal_model : (str, str), optional
+        File name and text of the nominal model's generated module (read here by default).
     """
-    key = kernel_key(options, lanes) if key is None else key
+    key = kernel_key(options, lanes, nominal) if key is None else key
     model = _model_module_text(options) if model is None else model
+    if nominal is not None and nominal_model is None:
+        nominal_model = _model_module_text(nominal)
+    nom = None if nominal is None else (nominal, nominal_model)
     template = _TEMPLATE.read_text(encoding="utf-8")
     head, rest = template.split(_BEGIN, 1)
     _, tail = rest.split(_END, 1)
@@ -384,25 +445,33 @@ def kernel_source(options: ModelOptions, key: str | None = None, lanes: int = LA
              f"friction={options.friction}).\n\nGenerated by ballbot.fastsim.compiled from "
              "_kernel_template.py; do not edit. Delete the file to regenerate it.\n\"\"\"\n")
     head = head.split('"""', 2)[2]  # drop the template's docstring
-    return title + head + _model_block(options, key, lanes, model) + "\n" + tail
+    return title + head + _model_block(options, key, lanes, model, nom) + "\n" + tail
 
 
 _KERNELS: dict[str, ModuleType] = {}
 
 
-def load_kernel(options: ModelOptions, lanes: int = LANES) -> ModuleType:
-    """The kernel module of ``options`` (memory, the disk cache, or generated now)."""
+def load_kernel(options: ModelOptions, lanes: int = LANES,
+                nominal: ModelOptions | None = None) -> ModuleType:
+    """The kernel module of ``options`` (memory, the disk cache, or generated now).
+
+    ``nominal``: the internal model of a Lotfiani controller (its kernel variant), or None.
+    """
     from ballbot.models import codegen
 
-    key = kernel_key(options, lanes)
+    key = kernel_key(options, lanes, nominal)
     mod = _KERNELS.get(key)
     if mod is None:
         prefix = (f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}"
                   f"_{lanes}")
-        # The model module is loaded before: codegen's lock is held while generating.
+        if nominal is not None:
+            prefix += f"_lotfiani_{'fric' if nominal.friction else 'nofric'}"
+        # The model modules are loaded before: codegen's lock is held while generating.
         model = _model_module_text(options)
+        nominal_model = None if nominal is None else _model_module_text(nominal)
         mod = codegen.load_or_generate(
-            prefix, key, lambda: kernel_source(options, key, lanes, model))
+            prefix, key, lambda: kernel_source(options, key, lanes, model, nominal,
+                                               nominal_model))
         _KERNELS[key] = mod
     return mod
 

@@ -26,7 +26,6 @@ This module also prints the model's ``drive_jacobian`` for the kernel (the wheel
 
 from __future__ import annotations
 
-import ast
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -52,20 +51,13 @@ _N_INT = _N_REAL = 9
 
 
 def drive_jacobian_source(module_text: str, jit_line: str) -> str:
-    """numba source of the generated module's ``drive_jacobian(x, p)``.
+    """numba source of the generated module's ``drive_jacobian(x, p)`` (a homogeneous tuple).
 
-    The statements as generated; the returned entries wrapped in ``float()`` so that the tuple
-    is homogeneous (the generated code writes constants such as ``-1``), which numba indexes at
-    run time.
+    :func:`ballbot.fastsim.compiled.tuple_function_source` of it.
     """
-    fn = next(node for node in ast.parse(module_text).body
-              if isinstance(node, ast.FunctionDef) and node.name == "drive_jacobian")
-    ret = fn.body[-1]
-    if not (isinstance(ret, ast.Return) and isinstance(ret.value, ast.Tuple)):
-        raise RuntimeError("generated drive_jacobian must end with 'return (...)'")
-    ret.value.elts = [ast.Call(func=ast.Name(id="float", ctx=ast.Load()), args=[e], keywords=[])
-                      for e in ret.value.elts]
-    return jit_line + "\n" + ast.unparse(ast.fix_missing_locations(fn)) + "\n"
+    from ballbot.fastsim.compiled import tuple_function_source
+
+    return tuple_function_source(module_text, "drive_jacobian", jit_line)
 
 
 def _per_run(value: Any, n: int, what: str) -> list[Any]:
