@@ -107,13 +107,13 @@ def test_compiled_step_clips_to_the_controller_limit(cmu):
 def test_rk4_equals_reference_at_every_sample(cmu, scenario, law):
     """simulate_fast == simulate(rk4) at every controller sample: a kick and a clipping limit.
 
-    The scenario starts 0.2 rad off upright and tracks a line; the controller's limit of 2 N m
-    clips its first samples and the kick's answer (asserted below), and the plant's limit
-    (the motor's) stays in place.
+    The scenario starts 0.2 rad off upright and tracks a line; the controller's limit of 1 N m
+    clips its first samples (both laws) and the SMC's answer to the kick (asserted below); the
+    internal model has 0.7 x the masses and friction (eq. 20).
     """
     s = load_scenario(scenario)
     plant = build_plant(s.robot, "3d")
-    ctrl = _controller(s.robot, law, limit=2.0, uncertain=True)
+    ctrl = _controller(s.robot, law, limit=1.0, uncertain=True)
     kw = dict(x0=s.x0, t_final=1.5, reference=s.reference, disturbances=(KICK,),
               torque_limit=effective_torque_limit(s), fall_tilt=s.fall_tilt)
     fast = simulate_fast(plant, ctrl, integrator="rk4", rk4_substeps=2, **kw)
@@ -123,8 +123,10 @@ def test_rk4_equals_reference_at_every_sample(cmu, scenario, law):
     np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=1e-10)
     np.testing.assert_allclose(fast.commanded_inputs, ref.commanded_inputs, rtol=0.0, atol=1e-8)
     np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-8)
-    clipped = np.abs(ref.commanded_inputs) == 2.0
-    assert np.any(clipped[ref.time < 0.2]) and np.any(clipped[ref.time > 0.5])
+    clipped = np.any(np.abs(ref.commanded_inputs) == 1.0, axis=1)
+    assert np.mean(clipped[ref.time < 0.2]) > 0.05
+    if law == "smc":
+        assert np.any(clipped[ref.time > 0.5])
     assert np.max(np.abs(ref.states[:, 5:7])) > 0.05  # the robot moved: not a trivial match
     assert fast.controller_name == ref.controller_name == f"lotfiani-{law}"
 
@@ -144,14 +146,14 @@ def test_rk45_equals_reference_at_tight_tolerance(cmu):
 def test_batch_equals_single_runs_bitwise(cmu):
     """A block of 16 lanes, a padded block and kicked lone runs; CTM and SMC mixed."""
     rng = np.random.default_rng(11)
-    n = 24  # 19 on one grid (a block of 16 and 3 lone runs), 5 kicked
+    n = 27  # 22 on one grid (a block of 16, a padded block of 6), 5 kicked (lone runs)
     x0 = np.zeros((n, 10))
     x0[:, 2:4] = rng.uniform(-0.2, 0.2, (n, 2))
     robots = [dataclasses.replace(cmu, body=dataclasses.replace(cmu.body, mass=cmu.body.mass * f))
               for f in rng.uniform(0.8, 1.2, n)]
-    ctrls = [_controller(cmu, "ctm" if i % 2 else "smc", limit=3.0, dt=0.002,
+    ctrls = [_controller(cmu, "ctm" if i % 2 else "smc", limit=0.8, dt=0.002,
                          uncertain=i % 3 == 0) for i in range(n)]
-    dists = [() if i < 19 else (KICK,) for i in range(n)]
+    dists = [() if i < 22 else (KICK,) for i in range(n)]
     kw = dict(t_final=0.8, reference=Line(velocity=(0.1, 0.1)), torque_limit=10.0)
     plant = Ballbot3D(cmu)
     batch = simulate_batch(plant, x0=x0, robots=robots, controllers=ctrls, disturbances=dists,
@@ -164,7 +166,7 @@ def test_batch_equals_single_runs_bitwise(cmu):
         assert (run.status, run.t_end) == (single.status, single.t_end)
         np.testing.assert_array_equal(run.states, single.states)
         np.testing.assert_array_equal(run.commanded_inputs, single.commanded_inputs)
-    assert np.any(np.abs(batch.commanded_inputs) == 3.0)
+    assert np.any(np.abs(batch.commanded_inputs) == 0.8)  # the limit clipped
 
 
 def test_unsupported_combinations_say_so(cmu):

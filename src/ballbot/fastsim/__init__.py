@@ -3,11 +3,12 @@
 ``simulate_fast(plant, controller, *, x0, t_final, ...) -> SimResult`` is the compiled
 counterpart of :func:`ballbot.simulation.simulate` for the 3D model (wheel inertia and friction
 included) under a linear controller (:func:`to_linear_controller`: ``pham-double-loop``,
-``lqr``, ``zhou-multiloop``, ``none``); ``simulate_batch(plant, controller, *, x0, ...) ->
-BatchResult`` runs N rollouts with their own initial states, robots, controllers and
-disturbances across all cores.
-Nonlinear controllers (Lotfiani's CTM and SMC, fuzzy) have no linear form and run in the Python
-loop of :func:`ballbot.simulation.simulate`.
+``lqr``, ``zhou-multiloop``, ``none``) or one of Lotfiani's nonlinear controllers
+(``lotfiani-ctm``, ``lotfiani-smc``: :mod:`ballbot.fastsim.lotfiani`, a kernel variant of their
+own); ``simulate_batch(plant, controller, *, x0, ...) -> BatchResult`` runs N rollouts with
+their own initial states, robots, controllers and disturbances across all cores.
+Other controllers without a linear form run in the Python loop of
+:func:`ballbot.simulation.simulate`.
 
 numba is optional (``pip install 'ballbot[fast]'``). Importing this package works without it;
 running raises :class:`FastPathUnavailable` with the install command. See ``docs/performance.md``
@@ -38,6 +39,7 @@ from ballbot.fastsim.linear_controller import (
     to_linear_controller,
     zhou_linear_form,
 )
+from ballbot.fastsim.lotfiani import LotfianiForm, to_lotfiani_form
 
 __all__ = [
     "INTEGRATORS",
@@ -47,6 +49,7 @@ __all__ = [
     "FastPathUnavailable",
     "LinearController",
     "LinearControllerRunner",
+    "LotfianiForm",
     "NotLinearError",
     "kernel_source",
     "load_kernel",
@@ -59,6 +62,7 @@ __all__ = [
     "simulate_fast",
     "sweep_backend",
     "to_linear_controller",
+    "to_lotfiani_form",
     "zhou_linear_form",
 ]
 

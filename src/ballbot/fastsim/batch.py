@@ -1,7 +1,8 @@
 """Many rollouts of the compiled closed loop at once: batch Monte Carlo for sweeps.
 
-:func:`simulate_batch` runs N rollouts of the 3D model under linear controllers, each with its
-own initial state, robot parameters, controller and disturbances, and returns arrays
+:func:`simulate_batch` runs N rollouts of the 3D model under linear controllers or Lotfiani's
+CTM and SMC controllers (one kind per batch), each with its own initial state, robot parameters,
+controller and disturbances, and returns arrays
 (:class:`BatchResult`): status, end time, final state, peak tilt, peak torque and, optionally,
 the full trajectories at the control rate.
 
@@ -463,8 +464,8 @@ def simulate_batch(
     ----------
     plant : Ballbot3D
         Gives the model structure, and the default parameters and drive.
-    controller : controller, design or LinearController, optional
-        One controller for all runs (see ``controllers``).
+    controller : controller, design, LinearController or LotfianiForm, optional
+        One controller for all runs (see ``controllers``; :func:`fast_controller`).
     x0 : array_like, shape (n_x,) or (N, n_x)
         Initial states; N is the number of runs (1 if a single state is given and nothing else
         is per run).
@@ -475,7 +476,8 @@ def simulate_batch(
     parameters : ndarray, shape (24,) or (N, 24), optional
         Raw parameter vectors (:data:`ballbot.models.threed.PARAMETER_NAMES`) instead of robots.
     controllers : sequence, optional
-        One controller per run (same sample period and sizes), instead of ``controller``.
+        One controller per run (same sample period and sizes; all linear, or all Lotfiani with
+        internal models of one structure), instead of ``controller``.
     reference : Reference, optional
         Shared reference (default: hold the origin).
     disturbances : sequence of disturbances, or sequence of N sequences
@@ -699,11 +701,12 @@ def simulate_batch(
 def sweep_backend(cases: Sequence[Any]) -> list[Any]:
     """A simulation backend for :mod:`ballbot.sweep` (``--backend fast``).
 
-    Cases on the 3D model whose controller has a linear form, whose integrator is ``rk4`` or
-    ``rk45`` and which have no actuator model (sensor models and delays are in the compiled
-    loop) are grouped (same model structure, sample period, duration, reference, fall limit,
-    torque limit and controller sizes) and run as batches; every other case runs in the
-    reference simulator
+    Cases on the 3D model whose controller has a linear form or is Lotfiani's CTM or SMC, whose
+    integrator is ``rk4`` or ``rk45`` and which have no actuator model (sensor models and delays
+    are in the compiled loop) are grouped (same model structure, sample period, duration,
+    reference, fall limit, torque limit and controller sizes, or for Lotfiani's controllers the
+    internal model's structure) and run as batches; every other case runs in the reference
+    simulator
     (:func:`ballbot.sweep.executor.simulate_case`). Returns one ``SimResult`` (or
     the exception raised for it) per case, in order.
     """

@@ -24,8 +24,11 @@ numeric_module`), parses its ``rhs`` and ``external_jacobians`` with :mod:`ast` 
 * ``external_jacobians(x, p)``: the Jacobians of a force and torque on the body
   (disturbances),
 
-then appends the closed-loop template (``_kernel_template.py``: RK4 and RK45 integration, the
-linear controller with saturation and anti-windup, disturbances, fall and divergence
+and, for Lotfiani's controllers (``kernel_source(options, nominal=...)``: a second kernel
+module, ``CONTROLLER = 1``), the internal model's ``mass_matrix``, ``forcing`` and
+``drive_jacobian`` as ``nom_*`` from the nominal model's generated module, then appends the
+closed-loop template (``_kernel_template.py``: RK4 and RK45 integration, the linear controller
+with saturation and anti-windup or Lotfiani's step, disturbances, fall and divergence
 detection). The text is cached in the model cache directory under a key of the model's own key,
 this generator (with ``schedule.py``) and the template; numba caches the compiled functions next
 to it.
@@ -575,18 +578,20 @@ def simulate_fast(
     delay_steps: int = 0,
     seed: Any = None,
 ) -> SimResult:
-    """Simulate the 3D plant under a linear controller in the compiled loop.
+    """Simulate the 3D plant under a linear or a Lotfiani controller in the compiled loop.
 
     The same call as :func:`ballbot.simulation.simulate` (keyword-only, same meaning and the
     same :class:`~ballbot.simulation.SimResult`, without controller signals), for a
     :class:`~ballbot.models.threed.Ballbot3D` and a controller with a linear form
-    (:func:`~ballbot.fastsim.linear_controller.to_linear_controller`).
+    (:func:`~ballbot.fastsim.linear_controller.to_linear_controller`) or Lotfiani's CTM or SMC
+    (:func:`~ballbot.fastsim.lotfiani.to_lotfiani_form`; torques agree with ``step()`` to
+    rounding, not bitwise).
 
     Parameters
     ----------
     plant : Ballbot3D
-    controller : controller, design or LinearController
-        Converted by :func:`~ballbot.fastsim.linear_controller.to_linear_controller`.
+    controller : controller, design, LinearController or LotfianiForm
+        Converted by :func:`~ballbot.fastsim.batch.fast_controller`.
     x0 : array_like, shape (n_x,)
         Initial state.
     t_final : float

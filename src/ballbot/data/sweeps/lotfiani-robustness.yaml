@@ -9,8 +9,8 @@
 # body oscillating by a few tenths of a degree (the paper: "the final motion is an oscillatory
 # motion around the origin"), so success is status ok and within 1 deg of upright at the end.
 # 24 samples: the 1 ms controllers make this the slowest built-in study (about 2 min on 2 cores
-# with the reference simulator; the fast backend compiles only the LQR runs, the CTM and SMC
-# controllers being nonlinear).
+# with the reference simulator; the fast backend runs all three controllers compiled, the CTM
+# and SMC in the Lotfiani kernel variant).
 name: lotfiani-robustness
 description: "CMU ballbot (Lotfiani), CTM, SMC and LQR, +-30 % mass, inertia and idler friction, 0.2 rad tilt, torque pulses"
 source: "Lotfiani, Keshmiri & Danesh 2013, Table 2, eq. (20), (21), (23)"
