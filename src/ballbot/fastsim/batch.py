@@ -52,6 +52,7 @@ from ballbot.fastsim.linear_controller import (
 )
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
+from ballbot.models.states import STATE_NAMES
 
 INTEGRATORS = ("rk4", "rk45")
 """Integrators of the compiled loop."""
@@ -338,12 +339,14 @@ def _lotfiani_arrays(ctrls: list[LotfianiForm], n_u: int) -> tuple[dict[str, np.
         raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
                                 "inputs")
     n = len(ctrls)
-    f8, i8 = np.float64, np.int64
-    arr = {"c_ad": np.zeros((n, 0, 0)), "c_b": np.zeros((n, 0, 16)),
-           "c_c": np.zeros((n, n_u, 0)), "c_d": np.zeros((n, n_u, 16)),
-           "c_u0": np.zeros((n, n_u)), "c_umax": np.full((n, n_u), np.inf, f8),
+    n_y = len(STATE_NAMES)
+    n_w = n_y + 6  # [y; r], as LinearController
+    i8 = np.int64
+    arr = {"c_ad": np.zeros((n, 0, 0)), "c_b": np.zeros((n, 0, n_w)),
+           "c_c": np.zeros((n, n_u, 0)), "c_d": np.zeros((n, n_u, n_w)),
+           "c_u0": np.zeros((n, n_u)), "c_umax": np.full((n, n_u), np.inf),
            "c_aw": np.zeros((n, n_u, 0)), "c_xc0": np.zeros((n, 0)),
-           "c_x0": np.zeros((n, 0, 10)), "c_flags": np.zeros((n, 3), i8),
+           "c_x0": np.zeros((n, 0, n_y)), "c_flags": np.zeros((n, 3), i8),
            "c_pair": np.zeros((n, 0, 2), i8),
            "lf": np.ascontiguousarray(np.stack([c.real for c in ctrls])),
            "lfp": np.ascontiguousarray(np.stack([c.nominal for c in ctrls]))}
