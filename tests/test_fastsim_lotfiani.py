@@ -4,11 +4,12 @@ Tolerances. The compiled step (``lotfiani_update``) evaluates the same generated
 and the same planner and laws as ``LotfianiController.step``, but solves the two small systems
 of eq. (17) by its own Gaussian elimination and forms ``P^T M P`` with its own loops, where the
 reference calls LAPACK and BLAS: the torques agree to rounding (asserted: 1e-10 relative to
-their size, observed ~1e-15), not bitwise. Those differences then travel through the closed
+their size, observed <= 1.1e-14), not bitwise. Those differences then travel through the closed
 loop: states at every controller sample are asserted to 1e-10 absolute over the runs below
-(observed ~1e-14; the loops are stable, so rounding does not grow), torques to 1e-8 N m
+(observed <= 2.2e-15; the loops are stable, so rounding does not grow), torques to 1e-8 N m
 (the SMC's boundary-layer gain eta / phi = 567 and the CTM's k_p scale a state difference into
-the torque). Batch against single runs: bitwise, as for the linear controllers.
+the torque; observed <= 7.8e-14). Batch against single runs: bitwise, as for the linear
+controllers.
 """
 
 from __future__ import annotations
