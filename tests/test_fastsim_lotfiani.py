@@ -182,6 +182,11 @@ def test_unsupported_combinations_say_so(cmu):
         np.zeros(2), np.zeros(2), np.zeros(2)))
     with pytest.raises(BallbotInputError, match="body_reference"):
         simulate_fast(plant, prescribed, x0=np.zeros(10), t_final=0.1)
+    # a plant with the ball's spin has 12 states; the controller reads the 10 of the model
+    # without it (LotfianiController.step rejects a 12-entry measurement as well)
+    spinning = Ballbot3D(cmu, ball_spin="free")
+    with pytest.raises(BallbotInputError, match="this plant has 12"):
+        simulate_fast(spinning, ctrl, x0=np.zeros(12), t_final=0.1)
 
 
 def test_sweep_backend_runs_lotfiani_compiled_with_the_reference_rows(monkeypatch):

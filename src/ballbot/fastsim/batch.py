@@ -52,7 +52,7 @@ from ballbot.fastsim.linear_controller import (
 )
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
-from ballbot.models.states import STATE_NAMES
+from ballbot.models.states import N_X, STATE_NAMES
 
 INTEGRATORS = ("rk4", "rk45")
 """Integrators of the compiled loop."""
@@ -549,6 +549,11 @@ def simulate_batch(
     if n_lotfiani == 0:
         carr = _controller_arrays(ctrls, n_u)
     elif n_lotfiani == n:
+        if n_x != N_X:
+            # as the Python controller, which reads the 10 states of the model without spin
+            raise BallbotInputError(f"{ctrls[0].name} controls a plant with the {N_X} states "
+                                    f"{', '.join(STATE_NAMES)}; this plant has {n_x} "
+                                    f"({', '.join(sig.name for sig in plant.state)})")
         carr, nominal = _lotfiani_arrays(ctrls, n_u)
     else:
         raise BallbotInputError("a batch runs linear controllers or Lotfiani controllers, not "
