@@ -409,17 +409,10 @@ def lotfiani_update(y, r, lf, lfp, ws, u_cmd, u_ctl):
             for a in range(3):
                 acc += aa[a * 5 + i] * lfp[N_P + a * 2 + c]
             vec[2 + c, i] = acc
-    # P: q = P q', q' = [phi, theta, psi, s_1, s_2] (partition_matrix)
+    # P: q = P q', q' = [phi, theta, psi, s_1, s_2] (partition_matrix, row-major after W^T)
     for i in range(5):
         for j in range(5):
-            pmat[i, j] = 0.0
-    pmat[0, 1] = rad
-    pmat[0, 4] = -rad
-    pmat[1, 0] = -rad
-    pmat[1, 3] = rad
-    pmat[2, 0] = 1.0
-    pmat[3, 1] = 1.0
-    pmat[4, 2] = 1.0
+            pmat[i, j] = lfp[N_P + 6 + i * 5 + j]
     # M' = (P^T M) P, h' = P^T h, B' = P^T B
     for i in range(5):
         for j in range(5):

@@ -57,9 +57,10 @@ class LotfianiForm:
         is compiled for it.
     real : ndarray, shape (len(FIELDS) - 1 + 9,)
         Gains, planner and limit, in the order of :data:`FIELDS`.
-    nominal : ndarray, shape (N_P + 6,)
+    nominal : ndarray, shape (N_P + 31,)
         The nominal robot's parameter vector (:func:`ballbot.models.threed.parameter_vector`)
-        followed by its ``W^T`` (3 x 2, row-major).
+        followed by its ``W^T`` (3 x 2, row-major) and the partition matrix ``P`` of its ball
+        radius (:func:`ballbot.controllers.lotfiani.partition_matrix`, 5 x 5, row-major).
     """
 
     name: str
@@ -105,6 +106,7 @@ def to_lotfiani_form(controller_or_design: Any, robot: Any = None, *,
         LotfianiController,
         LotfianiCTMDesign,
         LotfianiSMCDesign,
+        partition_matrix,
     )
     from ballbot.drives import wheel_speed_matrix
     from ballbot.models.threed import parameter_vector
@@ -133,7 +135,8 @@ def to_lotfiani_form(controller_or_design: Any, robot: Any = None, *,
     if wt.shape != (3, 2):
         raise BallbotInputError(f"{ctrl.name} needs two actuators, the nominal robot has "
                                 f"{wt.shape[1]}")
-    nom = np.concatenate([parameter_vector(nominal), wt.ravel()])
+    nom = np.concatenate([parameter_vector(nominal), wt.ravel(),
+                          partition_matrix(nominal.ball.radius).ravel()])
     return LotfianiForm(name=ctrl.name, dt=float(ctrl.dt), n_u=2,
                         nominal_options=ctrl.model.options, real=real,
                         nominal=np.ascontiguousarray(nom))
