@@ -582,11 +582,13 @@ def test_builtin_study_rows_equal_with_the_default_and_reference_backends(tmp_pa
 
 
 @pytest.mark.slow
-def test_pham_robustness_rows_equal_with_the_default_and_reference_backends(tmp_path):
-    """The whole built-in study, both ways (about 30 s on 2 cores)."""
+@pytest.mark.parametrize("study", ["pham-robustness", "lotfiani-robustness"])
+def test_robustness_rows_equal_with_the_default_and_reference_backends(tmp_path, study):
+    """The whole built-in study, both ways (Pham's about 30 s on 2 cores, Lotfiani's, at 1 ms
+    samples in the reference simulator, about 5 min)."""
     pytest.importorskip("numba")
     for backend in ("reference", "auto"):
-        assert main(["sweep", "pham-robustness", "--out", str(tmp_path / backend), "--quiet",
+        assert main(["sweep", study, "--out", str(tmp_path / backend), "--quiet",
                      "--no-plots", "--backend", backend]) == 0
     assert manifest_backend(tmp_path / "auto") == "fast"
     assert close_rows(rows(tmp_path / "auto"), rows(tmp_path / "reference"))
