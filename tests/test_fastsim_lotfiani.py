@@ -171,12 +171,12 @@ def test_batch_equals_single_runs_bitwise(cmu):
 
 
 def test_unsupported_combinations_say_so(cmu):
+    from ballbot.controllers.registry import build_controller
+
     plant = Ballbot3D(cmu)
     ctrl = _controller(cmu, "ctm")
+    lqr = build_controller("lqr", cmu, dt=0.001)
     with pytest.raises(BallbotInputError, match="not both"):
-        from ballbot.controllers.registry import build_controller
-
-        lqr = build_controller("lqr", cmu, dt=0.001)
         simulate_batch(plant, x0=np.zeros((2, 10)), controllers=[ctrl, lqr], t_final=0.1)
     prescribed = LotfianiController(ctrl.design, cmu, body_reference=lambda t: (
         np.zeros(2), np.zeros(2), np.zeros(2)))

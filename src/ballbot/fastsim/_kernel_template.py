@@ -83,7 +83,7 @@ def drive_jacobian(x, p):
 # and a kernel module compiles only its own controller (the LTI path is unchanged by the other).
 CONTROLLER = 0
 # With CONTROLLER = 1 only: the layout of the per-run rows lf (ballbot.fastsim.lotfiani.FIELDS)
-# and the controller's internal (nominal) model, 5 DOF, evaluated with lfp = [p (N_P), W^T].
+# and the controller's internal (nominal) model, 5 DOF, evaluated with lfp = [p (N_P), W^T, P].
 LF_LAW, LF_K_P, LF_K_V, LF_LAMBDA, LF_ETA, LF_BOUNDARY_LAYER, LF_ERROR_SCALE = range(7)
 LF_RATE_SCALE, LF_BALL_RADIUS, LF_TORQUE_LIMIT, LF_PEAKS = range(7, 11)
 I_PHID, I_THETAD = 7, 8
@@ -370,6 +370,8 @@ def lotfiani_update(y, r, lf, lfp, ws, u_cmd, u_ctl):
     q1 = y[I_THETA]
     w0 = y[I_PHID]
     w1 = y[I_THETAD]
+    # Both laws term by term as LotfianiController.body_acceleration with q_d_dot = q_d_ddot
+    # = 0 (the explicit zeros keep its order of operations, and so its signed zeros).
     if lf[LF_LAW] == 1.0:  # SMC, eq. (18)-(19): q~ = q - q_d, s = q~_dot + lambda q~
         lam = lf[LF_LAMBDA]
         eta = lf[LF_ETA]

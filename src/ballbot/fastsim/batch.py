@@ -46,6 +46,7 @@ from ballbot.fastsim.compiled import (
     time_grid,
 )
 from ballbot.fastsim.linear_controller import (
+    N_R,
     LinearController,
     reference_vector,
     to_linear_controller,
@@ -340,7 +341,7 @@ def _lotfiani_arrays(ctrls: list[LotfianiForm], n_u: int) -> tuple[dict[str, np.
                                 "inputs")
     n = len(ctrls)
     n_y = len(STATE_NAMES)
-    n_w = n_y + 6  # [y; r], as LinearController
+    n_w = n_y + N_R  # [y; r], as LinearController
     i8 = np.int64
     arr = {"c_ad": np.zeros((n, 0, 0)), "c_b": np.zeros((n, 0, n_w)),
            "c_c": np.zeros((n, n_u, 0)), "c_d": np.zeros((n, n_u, n_w)),
