@@ -67,17 +67,17 @@ def _best(fn: Any, repeats: int) -> tuple[float, Any]:
 
 def setup(friction: bool = True) -> dict[str, Any]:
     """Robot, plant, controller and initial state of the benchmark."""
-    from ballbot.models.threed import Ballbot3D
+    from ballbot.models.factory import make_plant
     from ballbot.params import Friction
-    from ballbot.scenarios import build_controller, load_scenario
+    from ballbot.scenarios import load_scenario, scenario_controller
 
     scenario = load_scenario("pham-balance").with_model("3d")
     robot = scenario.robot
     if friction:
         robot = dataclasses.replace(robot, friction=Friction(**FRICTION))
         scenario = dataclasses.replace(scenario, robot=robot)
-    plant = Ballbot3D(robot)
-    controller = build_controller(scenario)  # designed as the scenario says (planar design)
+    plant = make_plant(robot, "3d")
+    controller = scenario_controller(scenario)  # designed as the scenario says (planar design)
     x0 = np.zeros(10)
     x0[2] = x0[3] = math.radians(TILT_DEG)
     return {"robot": robot, "plant": plant, "controller": controller, "x0": x0,

@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from ballbot import metrics
 from ballbot.actuators import ActuatorModel
-from ballbot.controllers.registry import build_controller
+from ballbot.controllers.registry import make_controller
 from ballbot.errors import BallbotInputError
 from ballbot.models.planar import PlanarPlant
 from ballbot.motors import MotorModel
@@ -32,7 +32,7 @@ def plant():
 def _run(plant, actuators, *, t_final=2.0, tilt_deg=3.0, **kw):
     x0 = np.zeros(10)
     x0[2] = x0[3] = math.radians(tilt_deg)
-    ctrl = build_controller("pham-double-loop", PHAM, model="planar", dt=0.015)
+    ctrl = make_controller(PHAM, "pham-double-loop", model="planar", dt=0.015)
     return simulate(plant, ctrl, x0=x0, t_final=t_final, actuators=actuators, **kw)
 
 

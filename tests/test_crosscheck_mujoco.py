@@ -41,9 +41,10 @@ from ballbot.crosscheck import (
     wheel_inertia,
 )
 from ballbot.errors import BallbotInputError
+from ballbot.models.factory import make_plant
 from ballbot.params import Friction
 from ballbot.robotfile import load_robot
-from ballbot.scenarios import build_controller, build_plant, load_scenario
+from ballbot.scenarios import load_scenario, scenario_controller
 from ballbot.simulation import simulate
 
 # Open loop, 0.5 s (observed, free fall from 2 deg roll and pitch: positions 1.5e-7 m, angles
@@ -239,7 +240,7 @@ def test_model_carries_masses_inertias_and_armature(pham):
 
 # --------------------------------------------------------------------------- dynamics
 def _derived_open_loop(robot, x0, tau, t_final=0.5, dt=0.01):
-    plant = build_plant(robot, "3d")
+    plant = make_plant(robot, "3d")
     ctrl = ZeroController(len(plant.inputs), dt, tau)
     return simulate(plant, ctrl, x0=x0, t_final=t_final, integrator="rk45", rtol=1e-10,
                     atol=1e-12, fall_tilt=None)
@@ -308,7 +309,7 @@ def test_open_loop_catches_missing_armature_and_wrong_tilt(pham):
 @pytest.fixture(scope="module")
 def balance(pham):
     scenario = load_scenario("pham-balance").with_model("3d")
-    return scenario, build_controller(scenario)
+    return scenario, scenario_controller(scenario)
 
 
 def test_closed_loop_agrees(pham, balance):
@@ -317,7 +318,7 @@ def test_closed_loop_agrees(pham, balance):
     pytest.importorskip("mujoco")
     scenario, ctrl = balance
     x0 = _tilt()
-    plant = build_plant(pham, "3d")
+    plant = make_plant(pham, "3d")
     ours = simulate(plant, ctrl, x0=x0, t_final=3.0, integrator="rk4", rk4_substeps=15)
     theirs = simulate_mujoco(pham, ctrl, x0=x0, t_final=3.0, compiled=False)
     assert ours.ok and theirs.ok and theirs.states.shape == ours.states.shape

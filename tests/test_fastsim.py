@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 from ballbot.controllers.base import ReferenceSample
-from ballbot.controllers.registry import build_controller
+from ballbot.controllers.registry import make_controller
 from ballbot.fastsim.linear_controller import NotLinearError, to_linear_controller
 from ballbot.metrics import summary_metrics
+from ballbot.models.factory import make_plant
 from ballbot.params import Friction
 from ballbot.robotfile import load_robot
-from ballbot.scenarios import build_controller as scenario_controller
-from ballbot.scenarios import build_plant, effective_torque_limit, load_scenario
+from ballbot.scenarios import effective_torque_limit, load_scenario, scenario_controller
 from ballbot.simulation import ForceImpulse, Ramp, TorquePulse, simulate
 
 numba = pytest.importorskip("numba")
@@ -76,7 +76,7 @@ def _random_inputs(rng):
 def test_linear_form_equals_python_controller(pham, kind, limit):
     """Discrete LTI form (saturation, anti-windup, yaw wrap, heading frame) == step()."""
     rng = np.random.default_rng(1)
-    ctrl = build_controller(kind, pham, torque_limit=limit)
+    ctrl = make_controller(pham, kind, torque_limit=limit)
     lti = to_linear_controller(ctrl)
     runner = lti.runner()
     ctrl.reset()
@@ -102,7 +102,7 @@ def test_compiled_controller_update_equals_runner(pham_plant, pham):
 
     kernel = load_kernel(pham_plant.options)
     rng = np.random.default_rng(2)
-    lti = to_linear_controller(build_controller("pham-double-loop", pham, torque_limit=2.5,
+    lti = to_linear_controller(make_controller(pham, "pham-double-loop", torque_limit=2.5,
                                                 dt=0.015))
     a = lti.arrays()
     runner = lti.runner()
@@ -211,7 +211,7 @@ def test_kernel_key_covers_the_scheduler(tmp_path, monkeypatch):
 def test_rk4_equals_reference(name, t_final):
     """Same grid and arithmetic as simulate(integrator='rk4'): equal to rounding."""
     s = load_scenario(name).with_model("3d")
-    plant, ctrl = build_plant(s.robot, "3d"), scenario_controller(s)
+    plant, ctrl = make_plant(s.robot, "3d"), scenario_controller(s)
     kw = _scenario_kwargs(s, t_final)
     fast = simulate_fast(plant, ctrl, integrator="rk4", step=1e-3, **kw)
     ref = simulate(plant, ctrl, integrator="rk4", rk4_substeps=15, **kw)
@@ -227,7 +227,7 @@ def test_rk4_equals_reference(name, t_final):
 @pytest.mark.parametrize("name, t_final", [("pham-balance", 3.0), ("pham-impulse", 16.0)])
 def test_rk45_equals_reference_at_tight_tolerance(name, t_final):
     s = load_scenario(name).with_model("3d")
-    plant, ctrl = build_plant(s.robot, "3d"), scenario_controller(s)
+    plant, ctrl = make_plant(s.robot, "3d"), scenario_controller(s)
     kw = _scenario_kwargs(s, t_final)
     fast = simulate_fast(plant, ctrl, integrator="rk45", rtol=1e-10, atol=1e-12, **kw)
     ref = simulate(plant, ctrl, integrator="rk45", rtol=1e-10, atol=1e-12, **kw)
@@ -245,7 +245,7 @@ def test_friction_saturation_torque_pulse_and_lqr_equal_reference(rough_pham):
             ForceImpulse(start=1.0, duration=0.05, force=(30.0, -20.0, 0.0), height=0.5))
     ref_traj = Ramp(target=(0.3, -0.2), speed=0.2)
     for kind, limit in (("pham-double-loop", 10.0), ("lqr", 20.0), ("zhou-multiloop", 20.0)):
-        ctrl = build_controller(kind, rough_pham, dt=0.015, torque_limit=limit)
+        ctrl = make_controller(rough_pham, kind, dt=0.015, torque_limit=limit)
         kw = dict(x0=x0, t_final=2.0, reference=ref_traj, disturbances=dist,
                   torque_limit=limit)
         fast = simulate_fast(plant, ctrl, **kw)
@@ -265,7 +265,7 @@ def test_friction_saturation_torque_pulse_and_lqr_equal_reference(rough_pham):
 
 
 def test_fall_is_detected_as_the_reference(pham, pham_plant):
-    none = build_controller("none", pham, dt=0.015)
+    none = make_controller(pham, "none", dt=0.015)
     x0 = np.zeros(10)
     x0[3] = math.radians(10.0)
     kw = dict(x0=x0, t_final=5.0, fall_tilt=math.radians(30.0))
@@ -286,7 +286,7 @@ def test_fall_is_detected_as_the_reference(pham, pham_plant):
 def test_non_finite_is_diverged_and_bad_torques_failed(pham, pham_plant):
     x0 = np.zeros(10)
     x0[2] = 0.01
-    ctrl = build_controller("pham-double-loop", pham, dt=0.015)
+    ctrl = make_controller(pham, "pham-double-loop", dt=0.015)
     params = np.array(pham_plant.parameters)
     params[[1, 3, 4, *range(6, 18)]] = 0.0  # no mass, no inertia: M = 0, the solve gives NaN
     out = simulate_batch(pham_plant, ctrl, x0=x0, t_final=1.0, parameters=params, record=True)
@@ -315,7 +315,7 @@ def test_batch_equals_single_runs_bitwise(rough_pham):
         rough_pham.body, mass=rough_pham.body.mass * f)) for f in rng.uniform(0.8, 1.2, n)]
     kick = (ForceImpulse(start=0.4, duration=0.1, force=(60.0, 0.0, 0.0), height=0.38),)
     dists = [() if i < 23 else kick for i in range(n)]
-    ctrl = build_controller("pham-double-loop", rough_pham, dt=0.015)
+    ctrl = make_controller(rough_pham, "pham-double-loop", dt=0.015)
     kw = dict(t_final=1.5, reference=Ramp(target=(0.5, 0.0), speed=0.3), torque_limit=30.0)
     batch = simulate_batch(plant, ctrl, x0=x0, robots=robots, disturbances=dists, record=True,
                            **kw)
@@ -337,7 +337,7 @@ def test_determinism_and_columns(pham, pham_plant):
     rng = np.random.default_rng(4)
     x0 = np.zeros((20, 10))
     x0[:, 2:4] = rng.uniform(-0.1, 0.1, (20, 2))
-    ctrl = build_controller("lqr", pham, dt=0.01)
+    ctrl = make_controller(pham, "lqr", dt=0.01)
     runs = [simulate_batch(pham_plant, ctrl, x0=x0, t_final=1.0, threads=t) for t in (1, 2, 2)]
     for other in runs[1:]:
         for field in ("status", "t_end", "x_end", "peak_tilt", "max_torque"):

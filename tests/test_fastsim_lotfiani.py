@@ -27,8 +27,9 @@ from ballbot.controllers.lotfiani import (
     design_lotfiani_smc,
 )
 from ballbot.errors import BallbotInputError
+from ballbot.models.factory import make_plant
 from ballbot.robotfile import load_robot
-from ballbot.scenarios import build_plant, effective_torque_limit, load_scenario
+from ballbot.scenarios import effective_torque_limit, load_scenario
 from ballbot.simulation import TorquePulse, simulate
 from ballbot.simulation.references import Line
 
@@ -113,7 +114,7 @@ def test_rk4_equals_reference_at_every_sample(cmu, scenario, law):
     internal model has 0.7 x the masses and friction (eq. 20).
     """
     s = load_scenario(scenario)
-    plant = build_plant(s.robot, "3d")
+    plant = make_plant(s.robot, "3d")
     ctrl = _controller(s.robot, law, limit=1.0, uncertain=True)
     kw = dict(x0=s.x0, t_final=1.5, reference=s.reference, disturbances=(KICK,),
               torque_limit=effective_torque_limit(s), fall_tilt=s.fall_tilt)
@@ -134,7 +135,7 @@ def test_rk4_equals_reference_at_every_sample(cmu, scenario, law):
 
 def test_rk45_equals_reference_at_tight_tolerance(cmu):
     s = load_scenario("lotfiani-line-smc-disturbed")
-    plant = build_plant(s.robot, "3d")
+    plant = make_plant(s.robot, "3d")
     ctrl = _controller(s.robot, "smc", limit=2.0)
     kw = dict(x0=s.x0, t_final=0.6, reference=s.reference, disturbances=(KICK,),
               fall_tilt=s.fall_tilt, rtol=1e-10, atol=1e-12)
@@ -171,11 +172,11 @@ def test_batch_equals_single_runs_bitwise(cmu):
 
 
 def test_unsupported_combinations_say_so(cmu):
-    from ballbot.controllers.registry import build_controller
+    from ballbot.controllers.registry import make_controller
 
     plant = Ballbot3D(cmu)
     ctrl = _controller(cmu, "ctm")
-    lqr = build_controller("lqr", cmu, dt=0.001)
+    lqr = make_controller(cmu, "lqr", dt=0.001)
     with pytest.raises(BallbotInputError, match="not both"):
         simulate_batch(plant, x0=np.zeros((2, 10)), controllers=[ctrl, lqr], t_final=0.1)
     prescribed = LotfianiController(ctrl.design, cmu, body_reference=lambda t: (

@@ -18,7 +18,7 @@ import math
 import numpy as np
 import pytest
 
-from ballbot.controllers.registry import build_controller
+from ballbot.controllers.registry import make_controller
 from ballbot.robotfile import load_robot
 from ballbot.sensors import SensorModel, count_resolution
 from ballbot.simulation import ForceImpulse, simulate
@@ -52,7 +52,7 @@ def plant(pham):
 
 @pytest.fixture(scope="module")
 def ctrl(pham):
-    return build_controller("pham-double-loop", pham, dt=0.015, torque_limit=8.0)
+    return make_controller(pham, "pham-double-loop", dt=0.015, torque_limit=8.0)
 
 
 def _x0():
@@ -144,7 +144,7 @@ def test_sensors_and_delay_equal_reference(plant, ctrl, integrator, model):
 @pytest.mark.parametrize("integrator", ["rk4", "rk45"])
 def test_fall_with_sensors_and_the_generator_state(pham, plant, integrator):
     """The crossing, the wheel angles there, and a Generator left as the reference leaves it."""
-    none = build_controller("none", pham, dt=0.015)
+    none = make_controller(pham, "none", dt=0.015)
     x0 = np.zeros(10)
     x0[3] = math.radians(8.0)
     g_fast, g_ref = np.random.default_rng(3), np.random.default_rng(3)

@@ -17,6 +17,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ballbot.cli import main
+from ballbot.controllers import registry
 from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.lotfiani import (
     CIRCLE_GAINS,
@@ -29,7 +30,7 @@ from ballbot.controllers.lotfiani import (
     partial_feedback_linearization,
     partition_matrix,
 )
-from ballbot.controllers.registry import CONTROLLERS, design_controller
+from ballbot.controllers.registry import CONTROLLERS
 from ballbot.errors import BallbotInputError
 from ballbot.models.states import IX
 from ballbot.models.threed import Ballbot3D
@@ -286,17 +287,17 @@ def test_ctm_body_loop_poles(robot):
 
 
 def test_registry_design_and_parameter_errors(robot):
-    d = design_controller("lotfiani-ctm", robot, params={"k_p": 72.25, "k_v": 17,
+    d = registry.design(robot, "lotfiani-ctm", params={"k_p": 72.25, "k_v": 17,
                                                          "planner": {"output_limit": 0.05}})
     assert d.k_p == 72.25 and d.planner.output_limit == 0.05 and d.dt == 0.01
     with pytest.raises(BallbotInputError, match="controller.params.k_q"):
-        design_controller("lotfiani-ctm", robot, params={"k_q": 1.0})
+        registry.design(robot, "lotfiani-ctm", params={"k_q": 1.0})
     with pytest.raises(BallbotInputError, match="lambda"):
-        design_controller("lotfiani-smc", robot, params={"lambda": -1.0})
+        registry.design(robot, "lotfiani-smc", params={"lambda": -1.0})
     with pytest.raises(BallbotInputError, match="two actuators"):
-        design_controller("lotfiani-smc", load_robot("zhou-hong-ballbot"))
+        registry.design(load_robot("zhou-hong-ballbot"), "lotfiani-smc")
     with pytest.raises(BallbotInputError, match="model 'planar'"):
-        design_controller("lotfiani-ctm", robot, model="planar")
+        registry.design(robot, "lotfiani-ctm", model="planar")
 
 
 def test_cli_design_smc_json(capsys):

@@ -338,7 +338,7 @@ def test_sampled_loop_stable_and_step_has_zero_steady_state_error(robot, design,
     # Exact ZOH plant at dt = 0.015 s (scipy expm) with the controller object in the loop.
     A, B = np.asarray(linear_model.A), np.asarray(linear_model.B)
     Ad, Bd = zoh(A, B, DT)
-    ctrl = design.controller(robot)
+    ctrl = PhamDoubleLoopController(design, robot)
     Tu, X5 = probe_controller(ctrl)
     M = np.vstack([np.hstack([Ad, np.zeros((10, 2))]) + Bd @ Tu, X5])
     eig = np.linalg.eigvals(M)
@@ -404,7 +404,7 @@ def test_feedforward_term(robot, linear_model):
     d = design_pham_double_loop(robot, linear_model, f0=(0.05, -0.02))
     assert d.yz.u_f == pytest.approx(-0.05 / d.yz.g0, rel=1e-15)
     assert d.xz.u_f == pytest.approx(0.02 / d.xz.g0, rel=1e-15)
-    ctrl = d.controller(robot)
+    ctrl = PhamDoubleLoopController(d, robot)
     ctrl.step(0.0, np.zeros(10), ReferenceSample())
     assert ctrl.signals()["u_x"] == pytest.approx(d.yz.u_f, rel=1e-15)
     assert ctrl.signals()["u_y"] == pytest.approx(d.xz.u_f, rel=1e-15)
@@ -471,7 +471,7 @@ def test_balances_from_two_degree_tilt(robot, planar_setup):
     plant, design, sim = planar_setup
     x0 = np.zeros(10)
     x0[IX["phi"]] = x0[IX["theta"]] = math.radians(2.0)
-    res = sim.simulate(plant, design.controller(robot), x0=x0, t_final=20.0)
+    res = sim.simulate(plant, PhamDoubleLoopController(design, robot), x0=x0, t_final=20.0)
     assert res.status == "ok"
     assert math.degrees(res.tilt()[-1]) < 0.05
     assert np.abs(res.final_state[:2]).max() < 1e-3  # back at the origin [m]
@@ -486,8 +486,8 @@ def test_step_vs_ramp_transfer(robot, planar_setup):
     goal = (-0.13, 0.37)
     peaks = {}
     for ref in (sim.Step(target=goal), sim.Ramp(target=goal, speed=0.01)):
-        res = sim.simulate(plant, design.controller(robot), x0=np.zeros(10), t_final=45.0,
-                           reference=ref)
+        res = sim.simulate(plant, PhamDoubleLoopController(design, robot), x0=np.zeros(10),
+                           t_final=45.0, reference=ref)
         assert res.status == "ok"
         assert np.abs(res.final_state[:2] - goal).max() < 1e-3
         peaks[ref.name] = math.degrees(res.tilt().max())

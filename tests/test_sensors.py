@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ballbot.controllers.base import ZeroController
-from ballbot.controllers.registry import build_controller
+from ballbot.controllers.registry import make_controller
 from ballbot.drives import wheel_speed_matrix
 from ballbot.errors import BallbotInputError
 from ballbot.models.planar import PlanarPlant
@@ -41,7 +41,7 @@ def plants():
 
 
 def _controller(model: str = "planar"):
-    return build_controller("pham-double-loop", PHAM, model="planar", dt=0.015)
+    return make_controller(PHAM, "pham-double-loop", model="planar", dt=0.015)
 
 
 def _x0(**values: float) -> np.ndarray:

@@ -705,8 +705,8 @@ def test_nominal_design_is_run_scenario_with_the_nominal_design_robot(spec_file,
         built.append(original(scenario))
         return built[-1]
 
-    original = scenarios.build_controller
-    monkeypatch.setattr(scenarios, "build_controller", spy)
+    original = scenarios.scenario_controller
+    monkeypatch.setattr(scenarios, "scenario_controller", spy)
     result = scenarios.run_scenario(case.scenario, design_robot=spec.base.robot)
     monkeypatch.undo()
     nominal = original(replace(case.scenario, robot=spec.base.robot)).design.K

@@ -19,8 +19,9 @@ import pytest
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
+from ballbot.controllers import registry
 from ballbot.controllers.base import ReferenceSample
-from ballbot.controllers.registry import design_controller, parse_params
+from ballbot.controllers.registry import parse_params
 from ballbot.controllers.zhou import (
     COMBINATIONS,
     LOOPS,
@@ -306,12 +307,12 @@ def test_parameters_validated():
         with pytest.raises(BallbotInputError) as exc:
             parse_params("zhou-multiloop", r, bad)
         assert "\n" not in str(exc.value)
-    d = design_controller("zhou-multiloop", r, params={"K_P": [0, 0, 0], "K_I": [0, 0, 0]})
+    d = registry.design(r, "zhou-multiloop", params={"K_P": [0, 0, 0], "K_I": [0, 0, 0]})
     # without PI the loops are the LQR's, plus the integrator's free eigenvalue 0 (1e-9)
     assert all(match_error(lp.eigenvalues_continuous, np.append(lp.lqr_eigenvalues, 0.0)) < 1e-9
                for lp in d.loops)
     with pytest.raises(BallbotInputError, match="three omniwheels"):
-        design_controller("zhou-multiloop", load_robot("lotfiani-cmu-ballbot"))
+        registry.design(load_robot("lotfiani-cmu-ballbot"), "zhou-multiloop")
 
 
 # --- the sampled controller ----------------------------------------------------------------

@@ -136,10 +136,10 @@ def cmd_scenarios(args: argparse.Namespace) -> None:
 def cmd_linearize(args: argparse.Namespace) -> None:
     """Linearize a robot's model at the upright equilibrium."""
     from ballbot.analysis.linearize import linearize
+    from ballbot.models.factory import make_plant
     from ballbot.robotfile import load_robot
-    from ballbot.scenarios import build_plant
 
-    plant = build_plant(load_robot(args.robot), args.model)
+    plant = make_plant(load_robot(args.robot), args.model)
     lin = linearize(plant)
     data = lin.to_dict()
     data["model"] = args.model
@@ -166,7 +166,7 @@ def cmd_analyze(args: argparse.Namespace) -> None:
 
 def cmd_design(args: argparse.Namespace) -> None:
     """Design a controller for a robot and print its gains."""
-    from ballbot.controllers.registry import design_controller
+    from ballbot.controllers.registry import design
     from ballbot.robotfile import load_robot
 
     robot = load_robot(args.robot)
@@ -175,9 +175,8 @@ def cmd_design(args: argparse.Namespace) -> None:
         from ballbot.yamlfields import load_yaml_mapping
 
         params = load_yaml_mapping(args.params)
-    design = design_controller(args.controller, robot, model=args.model, params=params,
-                               dt=args.sample_time, source=args.params or "<parameters>")
-    data = design.to_dict()
+    data = design(robot, args.controller, model=args.model, params=params,
+                  dt=args.sample_time, source=args.params or "<parameters>").to_dict()
     data["robot"] = robot.name
     data["controller"] = args.controller
     _emit(args, data)

@@ -15,8 +15,15 @@ from typing import Any
 import numpy as np
 
 from ballbot.builtins import builtin_names, resolve
-from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
+from ballbot.controllers.registry import (
+    CONTROLLERS,
+    MODELS,
+    make_controller,
+    parse_params,
+    robot_torque_limit,
+)
 from ballbot.errors import BallbotInputError
+from ballbot.models.factory import make_plant
 from ballbot.models.states import COORDINATES, N_X, STATE_NAMES
 from ballbot.params import RobotParams
 from ballbot.robotfile import load_robot
@@ -426,40 +433,31 @@ def _parse_paper_results(top: Fields) -> tuple[PaperResult, ...]:
 
 # --- plants and controllers -------------------------------------------------------------------
 
-def build_plant(robot: RobotParams, model: str) -> Any:
-    """The plant of a model kind for a robot."""
-    from ballbot.controllers.registry import build_design_plant
-
-    return build_design_plant(robot, model)
-
-
 def effective_torque_limit(scenario: Scenario) -> float | None:
     """The scenario's torque limit, else the robot motor's, else None."""
     if scenario.torque_limit is not None:
         return scenario.torque_limit
-    motor = scenario.robot.motor
-    if motor is not None and math.isfinite(motor.torque_limit):
-        return motor.torque_limit
-    return None
+    return robot_torque_limit(scenario.robot)
 
 
-def build_controller(scenario: Scenario) -> Any:
-    """The scenario's controller, designed for its robot at the scenario's sample time."""
-    from ballbot.controllers.registry import build_controller as build
+def scenario_controller(scenario: Scenario) -> Any:
+    """The scenario's controller: :func:`ballbot.controllers.registry.make_controller` with
+    the scenario's robot, kind, design model, parameters, sample time and torque limit."""
+    return make_controller(scenario.robot, scenario.controller, model=scenario.design_model,
+                           params=scenario.controller_params, dt=scenario.sample_time,
+                           torque_limit=effective_torque_limit(scenario),
+                           source=scenario.source_file)
 
-    return build(scenario.controller, scenario.robot, model=scenario.design_model,
-                 params=scenario.controller_params, dt=scenario.sample_time,
-                 torque_limit=effective_torque_limit(scenario), source=scenario.source_file)
 
-
-def run_scenario(scenario: Scenario, *, design_robot: RobotParams | None = None,
+def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams | None = None,
                  **overrides: Any) -> Any:
     """Simulate a scenario and return its ``SimResult``.
 
     Parameters
     ----------
-    scenario : Scenario
-        The plant side: robot, model, initial state, reference, disturbances, limits, sensors.
+    scenario : Scenario, str or Path
+        The plant side: robot, model, initial state, reference, disturbances, limits, sensors;
+        a built-in scenario name or a path to a scenario file is loaded first.
     design_robot : RobotParams, optional
         The robot the controller is designed for (default: the scenario's). Another robot
         simulates a controller that does not know the plant's true parameters, e.g. one
@@ -471,9 +469,11 @@ def run_scenario(scenario: Scenario, *, design_robot: RobotParams | None = None,
     """
     from ballbot.simulation import simulate
 
-    plant = build_plant(scenario.robot, scenario.model)
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    plant = make_plant(scenario.robot, scenario.model)
     design = scenario if design_robot is None else replace(scenario, robot=design_robot)
-    controller = build_controller(design)
+    controller = scenario_controller(design)
     kwargs: dict[str, Any] = dict(
         x0=scenario.x0, t_final=scenario.duration, reference=scenario.reference,
         disturbances=scenario.disturbances, torque_limit=effective_torque_limit(scenario),

@@ -38,9 +38,9 @@ def analyze_robot(robot: RobotParams, model: str = "3d", *, normal_form: bool = 
     from ballbot.analysis.controllability import controllability_report, observability_report
     from ballbot.analysis.linearize import linearize
     from ballbot.analysis.structure import decouple_inputs
-    from ballbot.controllers.registry import build_design_plant
+    from ballbot.models.factory import make_plant
 
-    lin = linearize(build_design_plant(robot, model))
+    lin = linearize(make_plant(robot, model))
     names = list(lin.state_names)
     eig = np.linalg.eigvals(lin.A)
     ctrb = controllability_report(lin.A, lin.B, names=names)

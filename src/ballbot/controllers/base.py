@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -87,9 +87,13 @@ class ZeroController:
         Sample period [s].
     torques : array_like, shape (n_outputs,), optional
         The constant torques [N m].
+    design : object, optional
+        The design it was built from (``controller.design``, as every built controller has).
     """
 
-    def __init__(self, n_outputs: int, dt: float, torques: np.ndarray | None = None) -> None:
+    def __init__(self, n_outputs: int, dt: float, torques: np.ndarray | None = None, *,
+                 design: Any = None) -> None:
+        self.design = design
         self.n_outputs = n_outputs
         self.dt = dt
         self.torques = np.zeros(n_outputs) if torques is None else np.asarray(torques, float)

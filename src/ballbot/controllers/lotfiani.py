@@ -57,8 +57,9 @@ from ballbot.controllers.fuzzy import (
     DEFAULT_RATE_SCALE,
     FuzzyPlanner,
 )
-from ballbot.controllers.registry import ControllerKind, build_design_plant, register
+from ballbot.controllers.registry import ControllerKind, register
 from ballbot.errors import BallbotInputError
+from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
 from ballbot.params import DirectDrive, RobotParams
 from ballbot.yamlfields import Fields
@@ -442,7 +443,7 @@ def _check_robot(robot: RobotParams, what: str) -> None:
 
 def _tilt_to_sphere_acceleration(robot: RobotParams) -> float:
     """Sphere-angle acceleration per radian of body pitch held constant, at upright [1/s^2]."""
-    plant = build_design_plant(robot, "3d")
+    plant = make_plant(robot, "3d")
     eps = 1e-6
     x = np.zeros(N_X)
     x[IX["theta"]] = eps
@@ -542,7 +543,7 @@ def _closed_loop_eigenvalues(
     design: LotfianiDesign, robot: RobotParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eigenvalues of the loop linearised at upright (see :class:`_LotfianiDesign`)."""
-    lin = build_design_plant(robot, "3d").linearize()
+    lin = make_plant(robot, "3d").linearize()
     ctrl = LotfianiController(design)
     ref = ReferenceSample()
     eps = 1e-7
@@ -624,7 +625,7 @@ class LotfianiController:
         if not torque_limit > 0.0:
             raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
         self.torque_limit = float(torque_limit)
-        self.model = build_design_plant(design.nominal, "3d")
+        self.model = make_plant(design.nominal, "3d")
         self.body_reference = body_reference
         self._P = partition_matrix(design.nominal.ball.radius)
         self._r = design.nominal.ball.radius

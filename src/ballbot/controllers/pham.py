@@ -323,12 +323,6 @@ class PhamDoubleLoopDesign:
             raise KeyError(f"unknown plane '{name}' (planes: yz, xz)")
         return getattr(self, name)
 
-    def controller(
-        self, robot: RobotParams | None = None, *, torque_limit: float | None = None
-    ) -> PhamDoubleLoopController:
-        """The sampled controller of this design (see :class:`PhamDoubleLoopController`)."""
-        return PhamDoubleLoopController(self, robot, torque_limit=torque_limit)
-
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description: names, units, state orders and every number."""
         return {
@@ -496,9 +490,9 @@ def design_pham_double_loop(
         raise ValueError(f"dt must be a positive number of seconds, got {dt}")
     plant = None
     if linear_model is None:
-        from ballbot.models.planar import PlanarPlant
+        from ballbot.models.factory import make_plant
 
-        plant = PlanarPlant(robot)
+        plant = make_plant(robot, "planar")
         linear_model = plant.linearize()
     A = np.asarray(linear_model.A, dtype=float)
     if A.shape != (N_X, N_X):

@@ -8,22 +8,26 @@ this table, so a controller added here is available everywhere. Each kind has
 * ``design(robot, model, kwargs, dt) -> design``: an object with ``to_dict()`` (gains, their
   state order, closed-loop eigenvalues where linear);
 * ``build(design, robot, torque_limit) -> Controller``.
+
+:func:`design` and :func:`make_controller` are the entries (``ballbot.design`` and
+``ballbot.make_controller``); the controller they build keeps its design as ``.design``.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ballbot.errors import BallbotInputError
+from ballbot.models.factory import MODELS, make_plant  # noqa: F401  (MODELS: re-exported)
 from ballbot.models.states import N_X
 from ballbot.params import RobotParams
 from ballbot.yamlfields import Fields
-
-MODELS = ("planar", "3d")
 
 
 @dataclass(frozen=True)
@@ -82,50 +86,76 @@ def parse_params(name: str, robot: RobotParams, params: Any, source: str = "<par
     return kwargs
 
 
-def design_controller(name: str, robot: RobotParams, *, model: str | None = None,
-                      params: Any = None, dt: float | None = None,
-                      source: str = "<parameters>") -> Any:
-    """Design a controller kind for a robot.
+def design(robot: RobotParams | str | Path, controller: str = "pham-double-loop", *,
+           model: str | None = None, params: Any = None, dt: float | None = None,
+           source: str = "<parameters>") -> Any:
+    """Design a controller kind for a robot: the one design entry (``ballbot.design``).
 
     Parameters
     ----------
-    name : str
-        Controller kind.
-    robot : RobotParams
-    model : str, optional
-        Model the design uses (default: the kind's own).
+    robot : RobotParams, str or Path
+        A loaded robot, a built-in robot name or a path to a robot file.
+    controller : str
+        Controller kind (see :data:`CONTROLLERS`; ``ballbot controllers`` lists them).
+    model : {"planar", "3d"}, optional
+        Model the design linearizes (default: the kind's own, ``design_model``).
     params : mapping, optional
-        Controller parameters as in a scenario file.
+        Controller parameters as in a scenario file's ``controller.params``.
     dt : float, optional
-        Sample period [s] (default: the kind's).
+        Sample period [s] (default: the kind's ``default_dt``).
     source : str
-        Name used in error messages.
+        Name used in error messages (the file the parameters came from).
+
+    Returns
+    -------
+    design
+        The kind's design object: its gains as attributes and ``to_dict()`` (gains, their
+        state order, closed-loop eigenvalues where linear).
     """
-    kind = get_kind(name)
-    kwargs = parse_params(name, robot, params, source)
+    from ballbot.robotfile import load_robot
+
+    robot = load_robot(robot)
+    kind = get_kind(controller)
+    kwargs = parse_params(controller, robot, params, source)
     return kind.design(robot, model or kind.design_model, kwargs,
                        kind.default_dt if dt is None else dt)
 
 
-def build_controller(name: str, robot: RobotParams, *, model: str | None = None,
-                     params: Any = None, dt: float | None = None,
-                     torque_limit: float | None = None, source: str = "<parameters>") -> Any:
-    """Design and build a controller ready for :func:`ballbot.simulation.simulate`."""
-    design = design_controller(name, robot, model=model, params=params, dt=dt, source=source)
-    return get_kind(name).build(design, robot, torque_limit)
+def robot_torque_limit(robot: RobotParams) -> float | None:
+    """The robot motor's torque limit [N m], or None without a motor or a finite limit."""
+    motor = robot.motor
+    if motor is not None and math.isfinite(motor.torque_limit):
+        return motor.torque_limit
+    return None
 
 
-def build_design_plant(robot: RobotParams, model: str) -> Any:
-    """The plant a design linearizes (planar or 3D)."""
-    if model == "planar":
-        from ballbot.models.planar import PlanarPlant
+def make_controller(robot: RobotParams | str | Path, controller: str = "pham-double-loop", *,
+                    model: str | None = None, params: Any = None, dt: float | None = None,
+                    torque_limit: float | None = None,
+                    source: str = "<parameters>") -> Any:
+    """Design and build a controller ready for :func:`ballbot.simulation.simulate`.
 
-        return PlanarPlant(robot)
-    if model == "3d":
-        from ballbot.models.threed import Ballbot3D
+    The one controller factory (``ballbot.make_controller``); scenarios build theirs through
+    it. Parameters as :func:`design`, and
 
-        return Ballbot3D(robot)
-    raise BallbotInputError(f"unknown model '{model}' (allowed: {', '.join(MODELS)})")
+    Parameters
+    ----------
+    torque_limit : float, optional
+        Saturation of each motor torque [N m] (default: the robot motor's, else none).
+
+    Returns
+    -------
+    Controller
+        A controller (:class:`ballbot.controllers.base.Controller`) whose ``design``
+        attribute is the design :func:`design` returns for the same arguments.
+    """
+    from ballbot.robotfile import load_robot
+
+    robot = load_robot(robot)
+    the_design = design(robot, controller, model=model, params=params, dt=dt, source=source)
+    if torque_limit is None:
+        torque_limit = robot_torque_limit(robot)
+    return get_kind(controller).build(the_design, robot, torque_limit)
 
 
 # --- open loop --------------------------------------------------------------------------------
@@ -154,7 +184,7 @@ def _design_none(robot: RobotParams, model: str, kw: dict[str, Any], dt: float) 
 def _build_none(design: OpenLoopDesign, robot: RobotParams, torque_limit: float | None) -> Any:
     from ballbot.controllers.base import ZeroController
 
-    return ZeroController(len(design.torques), design.dt, design.torques)
+    return ZeroController(len(design.torques), design.dt, design.torques, design=design)
 
 
 # --- Pham et al. double loop ------------------------------------------------------------------
@@ -185,7 +215,7 @@ def _design_pham(robot: RobotParams, model: str, kw: dict[str, Any], dt: float) 
     from ballbot.analysis.linearize import linearize
     from ballbot.controllers.pham import design_pham_double_loop
 
-    lin = linearize(build_design_plant(robot, model))
+    lin = linearize(make_plant(robot, model))
     return design_pham_double_loop(robot, lin, dt=dt, **kw)
 
 
@@ -209,7 +239,7 @@ def _parse_lqr(robot: RobotParams, f: Fields) -> dict[str, Any]:
 def _design_lqr(robot: RobotParams, model: str, kw: dict[str, Any], dt: float) -> Any:
     from ballbot.controllers.state_feedback import design_full_lqr
 
-    return design_full_lqr(robot, build_design_plant(robot, model), dt=dt, **kw)
+    return design_full_lqr(robot, make_plant(robot, model), dt=dt, **kw)
 
 
 def _build_lqr(design: Any, robot: RobotParams, torque_limit: float | None) -> Any:

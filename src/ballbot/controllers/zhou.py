@@ -45,9 +45,10 @@ import numpy as np
 from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.discrete import pushes_into_limit, wrap_angle, zoh
 from ballbot.controllers.lqr import lqr
-from ballbot.controllers.registry import ControllerKind, build_design_plant, register
+from ballbot.controllers.registry import ControllerKind, register
 from ballbot.controllers.state_feedback import reference_state, yaw_aligned_error
 from ballbot.errors import BallbotInputError
+from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
 from ballbot.params import OmniwheelDrive, RobotParams
 from ballbot.yamlfields import Fields
@@ -483,11 +484,6 @@ class ZhouMultiLoopDesign:
         """All loops' sampled closed-loop eigenvalues, shape (13,)."""
         return np.concatenate([lp.eigenvalues_sampled for lp in self.loops])
 
-    def controller(self, robot: RobotParams | None = None, *,
-                   torque_limit: float | None = None) -> ZhouMultiLoopController:
-        """The sampled controller of this design (see :class:`ZhouMultiLoopController`)."""
-        return ZhouMultiLoopController(self, robot, torque_limit=torque_limit)
-
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description: state orders, units, gains and eigenvalues."""
         out: dict[str, Any] = {
@@ -645,9 +641,7 @@ def design_zhou_multiloop(
                          f"got '{design_model}'")
     _check_drive(robot)
     if linear_model is None:
-        from ballbot.models.threed import Ballbot3D
-
-        linear_model = Ballbot3D(robot).linearize()
+        linear_model = make_plant(robot, "3d").linearize()
     gains = {}
     for name, given, j in (("K_P", K_P, 0), ("K_I", K_I, 1)):
         values = (tuple(PUBLISHED_PI_GAINS[k][j] for k in LOOPS) if given is None
@@ -844,7 +838,7 @@ def _design(robot: RobotParams, model: str, kw: dict[str, Any], dt: float) -> An
     from ballbot.analysis.linearize import linearize
 
     try:
-        return design_zhou_multiloop(robot, linearize(build_design_plant(robot, model)), dt=dt,
+        return design_zhou_multiloop(robot, linearize(make_plant(robot, model)), dt=dt,
                                      **kw)
     except ValueError as exc:
         if isinstance(exc, BallbotInputError):

@@ -719,7 +719,8 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
     (:func:`ballbot.sweep.executor.simulate_case`). Returns one ``SimResult`` (or
     the exception raised for it) per case, in order.
     """
-    from ballbot.scenarios import build_controller, build_plant, effective_torque_limit
+    from ballbot.models.factory import make_plant
+    from ballbot.scenarios import effective_torque_limit, scenario_controller
     from ballbot.sweep.executor import simulate_case
 
     out: list[Any] = [None] * len(cases)
@@ -733,8 +734,8 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
                     # backlash) are only in the reference simulator
                     or getattr(scenario, "actuators", None) is not None):
                 raise NotImplementedError  # not in the compiled loop
-            lti = fast_controller(build_controller(design))
-            plant = build_plant(scenario.robot, scenario.model)
+            lti = fast_controller(scenario_controller(design))
+            plant = make_plant(scenario.robot, scenario.model)
             sizes = (("lotfiani", lti.nominal_options) if isinstance(lti, LotfianiForm)
                      else (lti.n_c, lti.n_u, lti.n_y))
             key = (plant.options, lti.dt, scenario.duration, repr(scenario.reference),
