@@ -27,7 +27,6 @@ def test_3d_condition_fails_as_lotfiani_found():
     assert r.max_relative_residual > 0.1
     assert r.residual is not None and "theta" in r.residual and "O(|q|^2)" in r.residual
     assert "no global change of coordinates" in r.meaning
-    assert r.elapsed_s < 30.0
 
 
 def test_3d_first_order_term_matches_finite_difference():

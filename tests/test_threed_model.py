@@ -12,8 +12,6 @@ import math
 import pickle
 import subprocess
 import sys
-import time
-import timeit
 
 import numpy as np
 import pytest
@@ -40,15 +38,13 @@ def cold_cache(tmp_path_factory: pytest.TempPathFactory):
     mp = pytest.MonkeyPatch()
     mp.setenv(codegen.ENV_CACHE_DIR, str(path))
     codegen.clear_memory_cache()
-    timings: dict[ModelOptions, float] = {}
-    generated = codegen.STATS.generated
+    generated: dict[ModelOptions, int] = {}
     for opts in (ModelOptions("neglected", False), ModelOptions("neglected", True),
                  ModelOptions("free", False), ModelOptions("free", True)):
-        t0 = time.perf_counter()
+        before = codegen.STATS.generated
         numeric_module(opts)
-        timings[opts] = time.perf_counter() - t0
-    assert codegen.STATS.generated == generated + 4, "the cache directory was not empty"
-    yield {"path": path, "cold_seconds": timings}
+        generated[opts] = codegen.STATS.generated - before
+    yield {"path": path, "generated": generated}
     mp.undo()
     codegen.clear_memory_cache()
 
@@ -155,10 +151,10 @@ def test_import_derives_nothing():
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 
-def test_cold_derivation_is_fast(cold_cache):
-    """Derivation + generation of each structure takes well under a minute (measured: ~3 s)."""
-    for opts, seconds in cold_cache["cold_seconds"].items():
-        assert seconds < 45.0, (opts, seconds)
+def test_cold_load_derives_each_structure_once_into_its_own_file(cold_cache):
+    """Into an empty cache each structure is derived and generated exactly once, one file each
+    (how long that takes is benchmarks/run.py's job, not a test's)."""
+    assert cold_cache["generated"] == {opts: 1 for opts in cold_cache["generated"]}
     files = sorted(cold_cache["path"].glob("threed_*.py"))
     assert len(files) == 4
 
@@ -167,12 +163,9 @@ def test_second_load_reads_the_cache_without_deriving(cold_cache):
     opts = ModelOptions("neglected", False)
     codegen.clear_memory_cache()
     before = dataclasses.replace(codegen.STATS)
-    t0 = time.perf_counter()
     mod = numeric_module(opts)
-    warm = time.perf_counter() - t0
     assert codegen.STATS.generated == before.generated
     assert codegen.STATS.loaded_from_disk == before.loaded_from_disk + 1
-    assert warm < 1.0, warm
     assert mod.KEY == opts.key()
     numeric_module(opts)  # now from memory
     assert codegen.STATS.memory_hits == before.memory_hits + 1
@@ -220,15 +213,6 @@ def test_pickle_round_trip(plant):
     x = random_state(np.random.default_rng(1))
     u = np.array([1.0, -2.0, 0.5])
     np.testing.assert_array_equal(q.dynamics(0.0, x, u), p.dynamics(0.0, x, u))
-
-
-def test_dynamics_call_is_fast(plant):
-    """Target < 40 us per call (measured ~11 us on the development machine)."""
-    p = plant(four_wheel_robot())
-    x = random_state(np.random.default_rng(2))
-    u = np.array([0.5, -0.2, 0.3, 0.1])
-    best = min(timeit.repeat(lambda: p.dynamics(0.0, x, u), number=2000, repeat=5)) / 2000
-    assert best < 40e-6, f"{best * 1e6:.1f} us per call"
 
 
 # ---------------------------------------------------------------------------------------------
