@@ -15,17 +15,11 @@ FITTING = ["bonci-ballbot", "zhou-hong-ballbot"]
 MODELS = ["newton-euler", "3d"]
 
 
-def model_available(model: str) -> None:
-    if model == "3d":
-        pytest.importorskip("ballbot.models.threed")
-
-
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("name", FITTING)
 def test_corrected_coefficients_equal_numeric_linearisation(name, model):
     # ERRATA A7-A12 corrected closed forms vs our exact Jacobians at the upright rest state
     # with the wheel inertia set to zero (Bonci has none): 1e-6 relative.
-    model_available(model)
     robot = load_robot(name)
     prm = br.BonciParameters.from_robot(robot)
     a10, b10 = br.linearization_without_wheel_inertia(robot, model)
@@ -83,7 +77,6 @@ def test_errata_a8_is_an_i_for_l_misreading():
 def test_coefficient_table_verdicts(model):
     # Every corrected entry matches our linearisation (1e-6); the printed ones that ERRATA
     # A7-A12 correct do not, the others (a~, a^, b, b-, b_{4,2}) do.
-    model_available(model)
     rows = br.coefficient_table(load_robot("bonci-ballbot"), model=model)
     assert all(r.verdict.endswith("corrected ok") for r in rows)
     printed_ok = {r.name for r in rows if r.verdict.startswith("printed ok")}

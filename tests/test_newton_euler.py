@@ -10,6 +10,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ballbot.models.newton_euler import NewtonEulerBallbot, euler_rate_matrix, rotation
+from ballbot.models.planar import PlanarPlant
+from ballbot.models.threed import Ballbot3D
 from ballbot.params import Friction, OmniwheelDrive, RobotParams
 from ballbot.robotfile import builtin_robot_names, load_robot
 
@@ -58,14 +60,13 @@ def rel_err(a: np.ndarray, b: np.ndarray) -> float:
 def test_accelerations_match_ballbot3d(name, wheel_inertia):
     # Independent derivations of the same model: Newton-Euler with reactions vs Kane's method
     # (ballbot.models.threed); they agree to rounding. Required: 1e-9 relative.
-    threed = pytest.importorskip("ballbot.models.threed")
     robot = robot_by_name(name)
     if wheel_inertia == "zero":
         from ballbot.models.bonci_reference import without_wheel_inertia
 
         robot = without_wheel_inertia(robot)
     ne = NewtonEulerBallbot(robot)
-    kane = threed.Ballbot3D(robot)
+    kane = Ballbot3D(robot)
     for x, u, q_ext in random_cases(len(ne.inputs), 8, seed=11):
         assert rel_err(ne.accelerations(x, u), kane.dynamics(0.0, x, u)[5:]) < 1e-9
         assert rel_err(ne.dynamics(0.0, x, u, q_ext), kane.dynamics(0.0, x, u, q_ext)) < 1e-9
@@ -75,9 +76,8 @@ def test_accelerations_match_ballbot3d(name, wheel_inertia):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_external_generalized_force_matches_ballbot3d(name):
     # Q = J_h^T F + J_w^T M from two derivations; exact to rounding (1e-12 relative).
-    threed = pytest.importorskip("ballbot.models.threed")
     robot = robot_by_name(name)
-    ne, kane = NewtonEulerBallbot(robot), threed.Ballbot3D(robot)
+    ne, kane = NewtonEulerBallbot(robot), Ballbot3D(robot)
     rng = np.random.default_rng(4)
     for x, _, _ in random_cases(len(ne.inputs), 5, seed=5):
         f, m, h = rng.normal(size=3) * 10, rng.normal(size=3), float(rng.uniform(0, 1.5))
@@ -89,9 +89,8 @@ def test_external_generalized_force_matches_ballbot3d(name):
 def test_jacobians_match_ballbot3d():
     # Complex-step Jacobians of the NE model vs Ballbot3D's analytic ones, at a general point
     # (1e-9 relative to the largest entry).
-    threed = pytest.importorskip("ballbot.models.threed")
     robot = four_wheel_robot()
-    ne, kane = NewtonEulerBallbot(robot), threed.Ballbot3D(robot)
+    ne, kane = NewtonEulerBallbot(robot), Ballbot3D(robot)
     x0, u0, _ = next(random_cases(4, 1, seed=2))
     a_ne, b_ne = ne.jacobians(x0, u0)
     a_k, b_k = kane.jacobians(x0, u0)
@@ -102,9 +101,8 @@ def test_jacobians_match_ballbot3d():
 def test_matches_planar_model_in_a_vertical_plane():
     # Motion in the x-z plane at psi = 0 is exactly Pham's planar model (symmetric drive, no
     # products of inertia): an independent check that needs no 3D Lagrangian. 1e-9 relative.
-    planar = pytest.importorskip("ballbot.models.planar")
     robot = load_robot("pham-ball-segway")
-    ne, pl = NewtonEulerBallbot(robot), planar.PlanarPlant(robot)
+    ne, pl = NewtonEulerBallbot(robot), PlanarPlant(robot)
     rng = np.random.default_rng(8)
     for _ in range(5):
         x = np.zeros(10)

@@ -9,6 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ballbot.models.nonholonomic import NonholonomicBallbot
+from ballbot.models.threed import Ballbot3D
 from ballbot.params import Friction
 from ballbot.robotfile import builtin_robot_names, load_robot
 
@@ -28,11 +29,10 @@ def plant(name: str, constraints: str = "package", frictionless: bool = False,
 
 @functools.cache
 def reference(name: str, friction: Friction | None = None):
-    threed = pytest.importorskip("ballbot.models.threed")
     robot = load_robot(name)
     if friction is not None:
         robot = robot.with_changes(friction=friction)
-    return threed.Ballbot3D(robot)
+    return Ballbot3D(robot)
 
 
 def random_state(rng: np.random.Generator) -> np.ndarray:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ballbot.analysis import normal_form as nf
+from ballbot.models.threed import Ballbot3D
 from ballbot.robotfile import builtin_robot_names, load_robot
 
 
@@ -91,11 +92,10 @@ def test_two_decoupled_planes_hold():
 
 def test_mass_matrix_is_the_package_model():
     # The analysed M(phi, theta, psi) is Ballbot3D's mass matrix (1e-12 relative).
-    threed = pytest.importorskip("ballbot.models.threed")
     rng = np.random.default_rng(3)
     for name in ("lotfiani-cmu-ballbot", "zhou-hong-ballbot"):
         m_of = nf.mass_matrix_function(name)
-        b3 = threed.Ballbot3D(name)
+        b3 = Ballbot3D(name)
         for _ in range(5):
             ang = rng.uniform(-1.0, 1.0, 3)
             x = np.r_[0.0, 0.0, ang, rng.normal(size=5)]

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from ballbot import simulation
 from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.lqr import lqr
 from ballbot.controllers.pham import (
@@ -30,6 +31,7 @@ from ballbot.controllers.pham import (
     virtual_input_matrix,
 )
 from ballbot.drives import pham_motor_torque_matrix
+from ballbot.models.planar import PlanarPlant
 from ballbot.models.states import IX
 from ballbot.robotfile import load_robot
 
@@ -76,8 +78,7 @@ def robot():
 def linear_model(request, robot):
     if request.param == "textbook":
         return textbook_linear_model(robot)
-    planar = pytest.importorskip("ballbot.models.planar")
-    return planar.PlanarPlant(robot).linearize()
+    return PlanarPlant(robot).linearize()
 
 
 @pytest.fixture(scope="module")
@@ -191,8 +192,7 @@ def test_augmented_model_matches_finite_differences_of_the_plant(robot, design):
     # F_a(x_a, v) = [plant with u = T [K_p (v - vel) + K_i (x5 - pos)]; v] (eq. 44), central
     # differences (step 1e-6) on the nonlinear planar plant: equal to A_aug, B_aug to 1e-7 of
     # the largest entry (truncation O(h^2) ~1e-12, rounding ~1e-10 relative).
-    planar = pytest.importorskip("ballbot.models.planar")
-    plant = planar.PlanarPlant(robot)
+    plant = PlanarPlant(robot)
     T = pham_motor_torque_matrix(robot)
     for p in design.planes:
         col = 0 if p.plane == "yz" else 1
@@ -459,10 +459,8 @@ def test_torque_limit_from_motor(robot, design):
 
 @pytest.fixture(scope="module")
 def planar_setup(robot):
-    planar = pytest.importorskip("ballbot.models.planar")
-    sim = pytest.importorskip("ballbot.simulation")
-    plant = planar.PlanarPlant(robot)
-    return plant, design_pham_double_loop(robot), sim
+    plant = PlanarPlant(robot)
+    return plant, design_pham_double_loop(robot), simulation
 
 
 def test_balances_from_two_degree_tilt(robot, planar_setup):

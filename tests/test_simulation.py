@@ -18,6 +18,7 @@ from scipy.linalg import expm
 
 from ballbot.controllers.base import ReferenceSample, ZeroController
 from ballbot.errors import BallbotInputError
+from ballbot.models.planar import PlanarPlant
 from ballbot.models.states import STATE, STATE_NAMES, actuator_signals
 from ballbot.simulation import (
     ForceImpulse,
@@ -654,10 +655,9 @@ def test_reference_validation(make):
 # --------------------------------------------------------------------------- real plant
 
 def test_planar_plant_falls_without_control():
-    planar = pytest.importorskip("ballbot.models.planar")
     from ballbot.robotfile import load_robot
 
-    plant = planar.PlanarPlant(load_robot("pham-ball-segway"))
+    plant = PlanarPlant(load_robot("pham-ball-segway"))
     n_u = len(plant.inputs)
     res = simulate(plant, ZeroController(n_u, 0.015), x0=_x0(theta=math.radians(2.0)),
                    t_final=10.0)

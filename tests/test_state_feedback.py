@@ -12,23 +12,22 @@ from ballbot.controllers.state_feedback import (
     yaw_aligned_error,
 )
 from ballbot.models.states import IX, STATE_NAMES
+from ballbot.models.threed import Ballbot3D
 from ballbot.robotfile import load_robot
 from ballbot.simulation import simulate
 from ballbot.simulation.references import Hold
-
-threed = pytest.importorskip("ballbot.models.threed")
 
 
 @pytest.fixture(scope="module")
 def pham_3d():
     robot = load_robot("pham-ball-segway")
-    return robot, threed.Ballbot3D(robot)
+    return robot, Ballbot3D(robot)
 
 
 def test_mouse_ball_yaw_is_dropped():
     # Lotfiani's mouse-ball drive exerts no vertical torque: psi, psi_dot are unreachable.
     robot = load_robot("lotfiani-cmu-ballbot")
-    design = design_full_lqr(robot, threed.Ballbot3D(robot), dt=0.01)
+    design = design_full_lqr(robot, Ballbot3D(robot), dt=0.01)
     assert set(STATE_NAMES) - set(design.controlled) == {"psi", "psi_dot"}
     assert np.all(design.K[:, [IX["psi"], IX["psi_dot"]]] == 0.0)
 

@@ -14,6 +14,7 @@ from ballbot.analysis.controllability import controllability_report
 from ballbot.analysis.linearize import LinearModel
 from ballbot.analysis.structure import decompose, decouple_inputs
 from ballbot.models.states import Signal
+from ballbot.models.threed import Ballbot3D
 
 # Bonci's linearised model (eq. 31-34 with ERRATA A7-A12, Table I), as in test_controllability.
 BONCI_STATES = ("phi", "p", "theta", "q", "psi", "r", "phi_b", "p_b", "theta_b", "q_b",
@@ -267,12 +268,11 @@ def test_bonci_four_subsystems_of_which_three_independent():
 
 @pytest.fixture(scope="module")
 def threed():
-    mod = pytest.importorskip("ballbot.models.threed")
     cache = {}
 
     def get(name):
         if name not in cache:
-            plant = mod.Ballbot3D(name)
+            plant = Ballbot3D(name)
             cache[name] = (plant, plant.linearize())
         return cache[name]
 

@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 
 from ballbot.drives import pham_motor_torque_matrix
 from ballbot.models import codegen
+from ballbot.models.planar import PlanarPlant
 from ballbot.models.threed import Ballbot3D, ModelOptions, numeric_module
 from ballbot.params import DirectDrive, Friction, OmniwheelDrive, RobotParams
 from ballbot.robotfile import builtin_robot_names, load_robot
@@ -509,10 +510,9 @@ def test_linearization_at_equilibria(plant):
 def test_upright_linearization_equals_planar_model(plant, name):
     """For every built-in robot the 3D linearisation at upright equals PlanarPlant's, block by
     block (x-z plane, y-z plane, yaw) and with zero coupling between the blocks."""
-    planar = pytest.importorskip("ballbot.models.planar")
     robot = load_robot(name)
     l3 = plant(robot).linearize()
-    lp = planar.PlanarPlant(robot).linearize()
+    lp = PlanarPlant(robot).linearize()
     scale_a, scale_b = np.abs(lp.A).max(), np.abs(lp.B).max()
     np.testing.assert_allclose(l3.A, lp.A, rtol=1e-12, atol=1e-13 * scale_a)
     np.testing.assert_allclose(l3.B, lp.B, rtol=1e-12, atol=1e-13 * scale_b)
@@ -526,9 +526,8 @@ def test_upright_linearization_equals_planar_model(plant, name):
 def test_single_plane_motion_equals_planar_model(plant, name):
     """Nonlinear: motion in one vertical plane at psi = 0, driven in that plane, has exactly the
     planar model's accelerations (the decoupled model is exact there)."""
-    planar = pytest.importorskip("ballbot.models.planar")
     robot = load_robot(name)
-    p3, pp = plant(robot), planar.PlanarPlant(robot)
+    p3, pp = plant(robot), PlanarPlant(robot)
     rng = np.random.default_rng(10)
     for coords, axis in (((0, 3), 1), ((1, 2), 0)):
         x = np.zeros(10)

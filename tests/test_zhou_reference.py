@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ballbot.models import zhou_reference as zr
+from ballbot.models.threed import Ballbot3D
 from ballbot.robotfile import load_robot
 
 ROBOT = "zhou-hong-ballbot"
@@ -21,8 +22,7 @@ def params() -> zr.ZhouParameters:
 
 @functools.cache
 def ours_3d():
-    threed = pytest.importorskip("ballbot.models.threed")
-    plant = threed.Ballbot3D(ROBOT)
+    plant = Ballbot3D(ROBOT)
     return plant.linearize(), plant.mass_matrix(np.zeros(10))
 
 
