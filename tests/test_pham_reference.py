@@ -1,5 +1,5 @@
 """Pham et al. 2018's printed closed forms (ballbot.models.pham_reference) against the package's
-own derivation (ballbot.models.planar), item by item of shared/papers/ERRATA.md section D."""
+own derivation (ballbot.models.planar), item by item of docs/errata.md section D."""
 
 from __future__ import annotations
 

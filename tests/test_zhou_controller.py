@@ -109,7 +109,7 @@ def test_input_combinations_are_zhous():
 def test_our_linearisation_splits_into_zhous_subsystems():
     # Our 3D linearisation in Zhou's states and inputs is block diagonal (couplings dropped
     # < 1e-12 of the largest entry) and equals ERRATA B8's closed forms with m_R = 0 (the
-    # package lumps the wheel mass into the body; docs/validation-zhou.md), 1e-9 relative.
+    # package lumps the wheel mass into the body; docs/validation.md section 7), 1e-9 relative.
     subs, residual = subsystems_from_linear_model(robot(), linear_3d())
     assert residual < 1e-12
     lumped = zr.corrected_coefficients(replace(zr.zhou_parameters(robot()), m_R=0.0))

@@ -12,7 +12,8 @@ With L = 0 (no electrical time constant) i = (V - k_e omega_m) / R and
     tau = N [ (k_t / R) V - (k_f + k_t k_e / R) omega_m ].
 
 Pham's eq. (23) prints the speed coefficient as (k_f - k_t k_e / R); viscous friction opposes
-motion, so the sign of k_f there is a printing error (docs/validation.md).
+motion, so the sign of k_f there is a printing error (docs/errata.md D21); eq. (21)-(26) also
+omit the gear ratio (D22).
 """
 
 from __future__ import annotations

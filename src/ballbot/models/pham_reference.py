@@ -1,4 +1,4 @@
-"""Pham et al. 2018's printed closed forms, as published and as corrected (papers/ERRATA.md D).
+"""Pham et al. 2018's printed closed forms, as published and as corrected (docs/errata.md D).
 
 D. B. Pham, H. Kim, J. Kim, S.-G. Lee, "Balancing and Transferring Control of a Ball Segway Using
 a Double-Loop Approach", IEEE Control Systems Magazine 38(2), 2018. These functions are
@@ -255,7 +255,7 @@ def friction_vector_xz(p: PhamParameters | RobotParams | str, x_dot: Any, theta_
     """D(q_y_dot) of eq. (8): [b_x x_dot + d_x sign(x_dot), b_ry theta_dot + d_ry sign(theta_dot)].
 
     The paper prints "b_y theta_y_dot" in the second entry; its text names that coefficient the
-    ball-body damping of the x-z plane, i.e. b_ry (not in ERRATA D; a typesetting slip).
+    ball-body damping of the x-z plane, i.e. b_ry (errata D23; a typesetting slip).
     """
     p = _params(p)
     o = _ops(p, x_dot, theta_y_dot, b_x, b_ry, d_x, d_ry)
