@@ -1,4 +1,4 @@
-"""Bonci's 14-state linear model (eq. 31-34) against our linearisation and ERRATA A7-A14."""
+"""Bonci's 14-state linear model (eq. 31-34) against our linearisation and errata A7-A14."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ MODELS = ["newton-euler", "3d"]
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("name", FITTING)
 def test_corrected_coefficients_equal_numeric_linearisation(name, model):
-    # ERRATA A7-A12 corrected closed forms vs our exact Jacobians at the upright rest state
+    # errata A7-A12 corrected closed forms vs our exact Jacobians at the upright rest state
     # with the wheel inertia set to zero (Bonci has none): 1e-6 relative.
     robot = load_robot(name)
     prm = br.BonciParameters.from_robot(robot)
@@ -39,7 +39,7 @@ def test_corrected_coefficients_equal_numeric_linearisation(name, model):
 def test_bonci_table_i_values():
     # Hand values with Table I (m_b 0.65, m_p 5.045, R_b 0.12, R_w 0.053, l 0.41, I_b 0.005,
     # I_p 0.47, alpha 40 deg) and the robot file's I_pz = 0.0494: D = 0.05307196622 kg^2 m^4,
-    # corrected a = 33.2666 1/s^2, printed a = 6.49992 1/s^2 (ERRATA A7: "much smaller").
+    # corrected a = 33.2666 1/s^2, printed a = 6.49992 1/s^2 (errata A7: "much smaller").
     prm = br.BonciParameters.from_robot(load_robot("bonci-ballbot"))
     assert prm.D == pytest.approx(0.05307196622, rel=1e-10)
     c, p = br.coefficients(prm, "corrected"), br.coefficients(prm, "printed")
@@ -49,7 +49,7 @@ def test_bonci_table_i_values():
 
 @pytest.mark.parametrize("name", FITTING)
 def test_printed_a_denominator_differs_as_errata_a7_says(name):
-    # ERRATA A7: printed a has I_p [I_p + R_b^2 (m_b + m_p)] where D has I_p [I_b + ...]; the
+    # errata A7: printed a has I_p [I_p + R_b^2 (m_b + m_p)] where D has I_p [I_b + ...]; the
     # two a's differ exactly by the ratio of the denominators (1e-12), while a~ (which prints
     # the right D) is unchanged.
     prm = br.BonciParameters.from_robot(load_robot(name))
@@ -63,7 +63,7 @@ def test_printed_a_denominator_differs_as_errata_a7_says(name):
 
 
 def test_errata_a8_is_an_i_for_l_misreading():
-    # ERRATA A8: b~ = -R_b cos(alpha) [I_p + m_p l (l + R_b)] / (R_w D). Read as "I_p" the
+    # errata A8: b~ = -R_b cos(alpha) [I_p + m_p l (l + R_b)] / (R_w D). Read as "I_p" the
     # printed glyph gives a different (and dimensionally wrong) value; read as "l" it is the
     # corrected form, which our linearisation reproduces (see above). 1e-12.
     prm = br.BonciParameters.from_robot(load_robot("bonci-ballbot"))
@@ -75,7 +75,7 @@ def test_errata_a8_is_an_i_for_l_misreading():
 
 @pytest.mark.parametrize("model", MODELS)
 def test_coefficient_table_verdicts(model):
-    # Every corrected entry matches our linearisation (1e-6); the printed ones that ERRATA
+    # Every corrected entry matches our linearisation (1e-6); the printed ones that errata
     # A7-A12 correct do not, the others (a~, a^, b, b-, b_{4,2}) do.
     rows = br.coefficient_table(load_robot("bonci-ballbot"), model=model)
     assert all(r.verdict.endswith("corrected ok") for r in rows)
@@ -90,7 +90,7 @@ def test_coefficient_table_verdicts(model):
 @pytest.mark.parametrize("name", FITTING)
 def test_controllability_rank_10_and_observability_rank_14(name):
     # Bonci: the 14-state model is not controllable (true: rank 10) and not observable with
-    # C = I_14 (false, ERRATA A14: rank 14). Ranks by SVD at 1e-9 * sigma_max of the
+    # C = I_14 (false, errata A14: rank 14). Ranks by SVD at 1e-9 * sigma_max of the
     # time-scaled Kalman matrices; the gap around the tolerance is wide (> 1e3 each side).
     prm = br.BonciParameters.from_robot(load_robot(name))
     for variant in ("corrected", "printed"):
@@ -107,7 +107,7 @@ def test_controllability_rank_10_and_observability_rank_14(name):
 
 @pytest.mark.parametrize("name", FITTING)
 def test_uncontrollable_directions_are_the_rolling_redundancies(name):
-    # ERRATA A14: x_b - R_b theta_b, u_b - R_b q_b, y_b + R_b phi_b, v_b + R_b p_b annihilate
+    # errata A14: x_b - R_b theta_b, u_b - R_b q_b, y_b + R_b phi_b, v_b + R_b p_b annihilate
     # the controllability matrix of the corrected model and of ours in Bonci's coordinates
     # (1e-12 of its norm): they are the rolling kinematics. The printed model is also of rank
     # 10 (any coefficients give 10: five reachable rate directions, each with its angle), but

@@ -28,7 +28,7 @@ from ballbot.analysis.linearize import LinearModel
 from ballbot.models.states import Signal
 
 # --------------------------------------------------------------------------------------------
-# Bonci's linearised 14-state model (eq. 31-34 with ERRATA A2, A7-A12), Table I parameters.
+# Bonci's linearised 14-state model (eq. 31-34 with errata A2, A7-A12), Table I parameters.
 
 BONCI_STATES = ("phi", "p", "theta", "q", "psi", "r", "phi_b", "p_b", "theta_b", "q_b",
                 "x_b", "u_b", "y_b", "v_b")
@@ -39,19 +39,19 @@ def bonci_linear_model(
     I_p: float = 0.47, l_p: float = 0.41, R_w: float = 0.053, alpha_deg: float = 40.0,
     I_pz: float = 0.0494, g: float = 9.81,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A (14, 14), B (14, 3) of Bonci's eq. (32)-(34), corrected per ERRATA A7-A12.
+    """A (14, 14), B (14, 3) of Bonci's eq. (32)-(34), corrected per errata A7-A12.
 
-    I_pz is not in the paper (ERRATA A13); the robot file's estimate is used.
+    I_pz is not in the paper (errata A13); the robot file's estimate is used.
     """
     alpha = np.radians(alpha_deg)
-    D = I_p * (I_b + R_b**2 * (m_b + m_p)) + l_p**2 * m_p * (I_b + R_b**2 * m_b)  # ERRATA A7
+    D = I_p * (I_b + R_b**2 * (m_b + m_p)) + l_p**2 * m_p * (I_b + R_b**2 * m_b)  # errata A7
     a = g * l_p * m_p * (I_b + R_b**2 * (m_b + m_p)) / D
     a_t = -g * l_p * m_p * (R_b * m_p * l_p) / D
     a_h = R_b * a_t
     b = R_b * np.cos(alpha) * (I_b + R_b**2 * (m_b + m_p) + R_b * l_p * m_p) / (R_w * D)
     b_bar = -R_b * np.sin(alpha) / (R_w * I_pz)
-    b_t = -R_b * np.cos(alpha) * (I_p + m_p * l_p * (l_p + R_b)) / (R_w * D)  # ERRATA A8
-    b_h = R_b * b_t  # ERRATA A10
+    b_t = -R_b * np.cos(alpha) * (I_p + m_p * l_p * (l_p + R_b)) / (R_w * D)  # errata A8
+    b_h = R_b * b_t  # errata A10
     ix = {name: i for i, name in enumerate(BONCI_STATES)}
     A = np.zeros((14, 14))
     B = np.zeros((14, 3))
@@ -64,9 +64,9 @@ def bonci_linear_model(
     A[ix["v_b"], ix["phi"]] = -a_h
     s = np.sqrt(3.0) / 2.0
     v1, v2, v3 = np.array([1.0, -0.5, -0.5]), np.array([0.0, s, -s]), np.ones(3)
-    B[ix["p"]], B[ix["q"]], B[ix["r"]] = b * v1, b * v2, b_bar * v3  # ERRATA A9
-    B[ix["p_b"]], B[ix["q_b"]] = b_t * v1, b_t * v2  # ERRATA A11
-    B[ix["u_b"]], B[ix["v_b"]] = b_h * v2, -b_h * v1  # ERRATA A12
+    B[ix["p"]], B[ix["q"]], B[ix["r"]] = b * v1, b * v2, b_bar * v3  # errata A9
+    B[ix["p_b"]], B[ix["q_b"]] = b_t * v1, b_t * v2  # errata A11
+    B[ix["u_b"]], B[ix["v_b"]] = b_h * v2, -b_h * v1  # errata A12
     return A, B
 
 
@@ -225,7 +225,7 @@ def test_rolling_ball_second_order_names_position_combination():
 
 
 def test_bonci_rank_claims_errata_a14():
-    """Bonci, Sec. VIII: ctrb of the 14-state model is rank-deficient (rank 10, ERRATA A14: the
+    """Bonci, Sec. VIII: ctrb of the 14-state model is rank-deficient (rank 10, errata A14: the
     four zero modes x_b - R_b theta_b, u_b - R_b q_b, y_b + R_b phi_b, v_b + R_b p_b); with
     C = I_14 the model is observable (rank 14), contrary to the printed claim; the 10-state
     model without the ball translation is controllable."""

@@ -57,7 +57,7 @@ def test_pham_jacobian_eq6_general_alpha(alpha, r_w, r_k):
 @settings(max_examples=40, deadline=None)
 @given(alpha=st.floats(5.0, 85.0))
 def test_pham_torque_conversion_eq20_general_alpha(alpha):
-    # Pham eq. (20) with the virtual-torque convention of ERRATA D20; exact up to rounding.
+    # Pham eq. (20) with the virtual-torque convention of errata D20; exact up to rounding.
     robot = replace(load_robot("pham-ball-segway"), drive=omni(alpha))
     np.testing.assert_allclose(drives.pham_motor_torque_matrix(robot),
                                pham_eq20(math.radians(alpha)), rtol=1e-10, atol=1e-12)
@@ -92,7 +92,7 @@ def test_torque_round_trip(n):
 
 
 def test_mouse_ball_torque_ratio():
-    # Lotfiani eq. (3) with ERRATA C2: ball torque = (r / r_r) tau = 15.625 tau, none about z.
+    # Lotfiani eq. (3) with errata C2: ball torque = (r / r_r) tau = 15.625 tau, none about z.
     robot = load_robot("lotfiani-cmu-ballbot")
     g = drives.ball_torque_matrix(robot.drive, robot.ball.radius)
     np.testing.assert_allclose(np.linalg.norm(g, axis=0), [0.1 / 0.0064] * 2, rtol=1e-12)
@@ -100,7 +100,7 @@ def test_mouse_ball_torque_ratio():
 
 
 def test_zhou_input_matrix_at_upright():
-    # Zhou & Hong B(0) per ERRATA B6 (verified there from the no-slip condition): rows for the
+    # Zhou & Hong B(0) per errata B6 (verified there from the no-slip condition): rows for the
     # body angles are the reaction -T, rows for the ball angles the torque T (x, y components).
     robot = load_robot("zhou-hong-ballbot")
     r, r_r = robot.ball.radius, robot.drive.wheel_radius
@@ -112,7 +112,7 @@ def test_zhou_input_matrix_at_upright():
 
 
 def test_bonci_torque_mapping():
-    # Bonci eq. (3)-(5) with ERRATA A1, A2, A5: torque on the ball = -(R_b/R_w) U_bar with
+    # Bonci eq. (3)-(5) with errata A1, A2, A5: torque on the ball = -(R_b/R_w) U_bar with
     # U_bar = [C_a(T1 - T2/2 - T3/2), C_a sqrt(3)/2 (T2 - T3), -S_a(T1 + T2 + T3)].
     robot = load_robot("bonci-ballbot")
     a = robot.drive.zenith_angle

@@ -1,7 +1,7 @@
 """Lotfiani et al.'s CTM and SMC body-angle controllers behind the fuzzy planner.
 
 Sources: A. Lotfiani, M. Keshmiri, M. Danesh, "Dynamic Analysis and Control Synthesis of a
-Spherical Wheeled Robot (Ballbot)", eq. (11)-(13), (16)-(19) (ERRATA C5-C7), (20)-(31); the
+Spherical Wheeled Robot (Ballbot)", eq. (11)-(13), (16)-(19) (errata C5-C7), (20)-(31); the
 derivation is in docs/controller-lotfiani.md.
 """
 

@@ -146,7 +146,7 @@ def test_energy_conserved_without_friction_and_input(name):
 def test_reactions_at_rest_upright(name):
     # Statics: the ground carries the whole weight (m_b + m_p) g, with no horizontal force and
     # no pivot torque; the ball carries the body's weight m_p g (1e-12 relative). This is
-    # ERRATA A6: with Bonci's printed weight G_P in the ball's force balance the normal force
+    # errata A6: with Bonci's printed weight G_P in the ball's force balance the normal force
     # would be 2 m_p g.
     robot = load_robot(name)
     ne = NewtonEulerBallbot(robot)
@@ -287,11 +287,11 @@ def test_friction_cone_margin_at_the_wheels():
 
 
 # --------------------------------------------------------------------------------------------
-# Bonci's kinematics (ERRATA A3, A4)
+# Bonci's kinematics (errata A3, A4)
 
 
 def test_euler_rate_matrix_is_bonci_eq7_corrected():
-    # ERRATA A3: T_Theta^-1 maps body rates [p, q, r] to Euler rates; its third row is
+    # errata A3: T_Theta^-1 maps body rates [p, q, r] to Euler rates; its third row is
     # [0, S_phi / C_theta, C_phi / C_theta] (printed: .../C_phi). 1e-12.
     rng = np.random.default_rng(0)
     for phi, theta, psi in rng.uniform(-1.2, 1.2, size=(5, 3)):
@@ -305,7 +305,7 @@ def test_euler_rate_matrix_is_bonci_eq7_corrected():
 
 
 def test_rolling_constraint_sign_is_errata_a4():
-    # ERRATA A4: the contact point's velocity V_B + omega_B x R_B (R_B = [0, 0, -R_b]) is zero
+    # errata A4: the contact point's velocity V_B + omega_B x R_B (R_B = [0, 0, -R_b]) is zero
     # for the model's omega_B = [-y_dot / r, x_dot / r, 0]; Bonci's printed V_B = omega_B x R_B
     # has the sign flipped. Exact.
     r = 0.12

@@ -61,7 +61,7 @@ def test_accelerations_equal_ballbot3d(name):
 
 def test_accelerations_equal_ballbot3d_with_friction():
     # All four friction laws on (viscous + smoothed Coulomb at both contacts): same convention
-    # as Ballbot3D (the idler friction as a Rayleigh function, ERRATA C3); 1e-9 relative.
+    # as Ballbot3D (the idler friction as a Rayleigh function, errata C3); 1e-9 relative.
     fric = Friction(ball_ground_viscous=3.0, ball_ground_coulomb=2.0, ball_body_viscous=0.4,
                     ball_body_coulomb=0.7, smoothing_velocity=0.05)
     nh = NonholonomicBallbot(load_robot("pham-ball-segway").with_changes(friction=fric))

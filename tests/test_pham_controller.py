@@ -1,7 +1,7 @@
 """Pham et al.'s double-loop controller: design, sampled controller, anti-windup, simulation.
 
 Two linearisations are used: an independent "textbook" one written here from Pham's planar
-mass matrices (eq. 7-8 with ERRATA D1-D3; yaw from ERRATA D18, free ball spin), so that the
+mass matrices (eq. 7-8 with errata D1-D3; yaw from errata D18, free ball spin), so that the
 design tests do not depend on the plant module, and the plant's own
 (``PlanarPlant(robot).linearize()``), which the library designs on by default.
 """
@@ -45,7 +45,7 @@ def textbook_linear_model(robot):
     c r_k - m_a l], [c r_k - m_a l, m_a l^2 + c r_k^2 + I_x]], c = 3 I_w cos^2(a) / (2 r_w^2),
     gravity stiffness -m_a g l on phi, Q = [1, r_k] tau_x / r_w (Pham eq. 7). x-z plane,
     q = [x, theta] (COM at x + l sin theta): off-diagonal m_a l - c r_k, I_y,
-    Q = [-1, r_k] tau_y / r_w (eq. 8). Yaw: ERRATA D18 (free ball spin).
+    Q = [-1, r_k] tau_y / r_w (eq. 8). Yaw: errata D18 (free ball spin).
     """
     mk, rk, Ik = robot.ball.mass, robot.ball.radius, robot.ball.inertia
     ma, lc = robot.body.mass, robot.body.com_height
@@ -128,7 +128,7 @@ def test_g0_per_plane(robot, design):
     # g(0) from the model's B in Pham's virtual inputs. Our values: g_r3(0) = 0.16443,
     # g_p3(0) = -0.16622 (both linearisations agree to 1e-15 in the tilting planes). Pham prints
     # g_r3(x) = (0.06 cos + 0.21) / (0.075 cos - 0.65 cos^2 + 2.2), i.e. 0.27/1.625 = 0.1662 at 0
-    # (1.1 % from ours: two-digit coefficients) and states g_r3(0) = g_p3(0) = 0.17; ERRATA D8:
+    # (1.1 % from ours: two-digit coefficients) and states g_r3(0) = g_p3(0) = 0.17; errata D8:
     # g_p3(0) < 0 (the paper's own printed g_p3 carries a minus sign).
     assert design.yz.g0 == pytest.approx(0.164431, rel=1e-5)
     assert design.xz.g0 == pytest.approx(-0.166219, rel=1e-5)
@@ -139,7 +139,7 @@ def test_g0_per_plane(robot, design):
 
 
 def test_published_pi_gains_take_the_sign_of_g0(design):
-    # "published": magnitudes 6, 36 (numerical-simulation section) times sign(g(0)) (ERRATA D9),
+    # "published": magnitudes 6, 36 (numerical-simulation section) times sign(g(0)) (errata D9),
     # so both inner loops s^2 + g K_p s + g K_i are stable (negative feedback).
     assert (design.yz.K_p, design.yz.K_i) == (6.0, 36.0)
     assert (design.xz.K_p, design.xz.K_i) == (-6.0, -36.0)
@@ -152,7 +152,7 @@ def test_published_pi_gains_take_the_sign_of_g0(design):
 def test_derived_gain_arithmetic(robot, linear_model):
     # eq. (38)-(39) with Pham's g = 0.17, omega_n = 2.5, xi = 0.2: K_p = 1/0.17 = 5.882,
     # K_i = 6.25/0.17 = 36.76 (exact arithmetic, 1e-15): neither is the published 6 / 36 pair
-    # (ERRATA D9: 6 and 36 imply g = 1/6 and g = 0.1736).
+    # (errata D9: 6 and 36 imply g = 1/6 and g = 0.1736).
     kp, ki = derived_pi_gains(0.17, 2.5, 0.2)
     assert kp == pytest.approx(2 * 0.2 * 2.5 / 0.17, rel=1e-15)
     assert ki == pytest.approx(6.25 / 0.17, rel=1e-15)
@@ -181,7 +181,7 @@ def test_augmented_model_structure(design):
         np.testing.assert_array_equal(p.A_aug[4], np.zeros(5))
         assert p.B_aug[0] == 0 and p.B_aug[1] == 0 and p.B_aug[4] == 1
         # a31 = -a35 = -g K_i, a33 = -g K_p, b3 = g K_p (the sidebar's a_r31, a_r35, a_r33, b_r3
-        # at zero friction, with ERRATA D10's factor 2 restored)
+        # at zero friction, with errata D10's factor 2 restored)
         assert p.A_aug[2, 0] == pytest.approx(-p.g0 * p.K_i, rel=1e-14)
         assert p.A_aug[2, 4] == pytest.approx(p.g0 * p.K_i, rel=1e-14)
         assert p.A_aug[2, 2] == pytest.approx(-p.g0 * p.K_p, rel=1e-14)
@@ -243,7 +243,7 @@ def test_yaw_pd_design(robot, design, linear_model):
     # psi'' = b tau_z with tau_z = K_dz psi' + K_pz psi (eq. 27): closed loop
     # s^2 - b K_dz s - b K_pz = s^2 + 2 (0.9)(2) s + 2^2 (defaults); 1e-12.
     y = design.yaw
-    assert y.b < 0  # ERRATA D18: positive tau_z decelerates the yaw, so K_pz, K_dz > 0
+    assert y.b < 0  # errata D18: positive tau_z decelerates the yaw, so K_pz, K_dz > 0
     assert y.K_pz > 0 and y.K_dz > 0
     assert y.K_pz == pytest.approx(-4.0 / y.b, rel=1e-12)
     assert y.K_dz == pytest.approx(-2 * 0.9 * 2.0 / y.b, rel=1e-12)
@@ -253,7 +253,7 @@ def test_yaw_pd_design(robot, design, linear_model):
 
 
 def test_yaw_model_values(robot, linear_model, design):
-    # b from the model's yaw row. Textbook (ERRATA D18, free ball spin):
+    # b from the model's yaw row. Textbook (errata D18, free ball spin):
     # -I_k r_k r_w / (r_w^2 I_k I_z + 3 I_w r_k^2 sin^2 a (I_k + I_z)) = -0.16806;
     # planar plant (ball spin locked): -(r_k / r_w) / (I_z + 3 I_w (r_k sin a / r_w)^2) = -0.52307.
     # 1e-4 relative (printed digits).
@@ -265,7 +265,7 @@ def test_yaw_model_values(robot, linear_model, design):
 
 
 def test_published_gain_comparison(robot, linear_model):
-    # ERRATA D17: the printed K_r, K_p are in the order [pos, vel, angle, rate, x5].
+    # errata D17: the printed K_r, K_p are in the order [pos, vel, angle, rate, x5].
     d = design_pham_double_loop(robot, linear_model)
     rows = published_gain_comparison(d)
     assert len(rows) == 10

@@ -54,7 +54,7 @@ def pi_closed_augmented(a4, b4, k_p, k_i):
 
 
 def test_g_r3_g_p3_at_zero_from_table1_erratum_d8(pham, p):
-    # ERRATA D8: g_r3(0) from Table 1 differs from the printed 0.17 in the second digit, and
+    # errata D8: g_r3(0) from Table 1 differs from the printed 0.17 in the second digit, and
     # g_p3(0) is negative. Computed: g_r3(0) = 0.16443, g_p3(0) = -0.16622 (eq. 7/8 closed
     # forms); our plant's linearisation gives the same to rounding (1e-12).
     a4, b4 = virtual_input_model(pham, "yz")
@@ -73,7 +73,7 @@ def test_g_r3_g_p3_at_zero_from_table1_erratum_d8(pham, p):
 
 
 def test_pi_gains_erratum_d9(p):
-    # ERRATA D9 with eq. (38)-(39), (41)-(42), xi = 0.2, omega_n = 2.5 (paper's values):
+    # errata D9 with eq. (38)-(39), (41)-(42), xi = 0.2, omega_n = 2.5 (paper's values):
     # exact g_r3(0) gives K_pr = 6.08, K_ir = 38.0; g = 0.17 gives 5.88, 36.76; 6 and 36 fit no
     # single g (K_p / K_i = 2 xi / omega_n = 0.16 != 1/6); g_p3(0) < 0 makes K_pp, K_ip < 0.
     kpr, kir = pr.pi_gains(pr.g_r3(p))
@@ -86,7 +86,7 @@ def test_pi_gains_erratum_d9(p):
 
 
 def test_printed_coefficients_normalisation_erratum_d5(p):
-    # ERRATA D5: with den = det / 1027.24 the exact f_r3 numerator is
+    # errata D5: with den = det / 1027.24 the exact f_r3 numerator is
     # -0.05 {7.28 sin - 63.77 sin 2theta + 11.19 theta_dot^2 sin} (tolerance: 2 decimals).
     # The printed 65.5 and 11.5 are these terms normalised by 1/1000 instead (to 0.01), so
     # printed f_r3 is 1027.24/1000 - 1 = 2.7 % too large in those terms.
@@ -108,7 +108,7 @@ def test_printed_coefficients_normalisation_erratum_d5(p):
 
 
 def test_f_r4_spurious_term_erratum_d6(p):
-    # ERRATA D6: printed f_r4 contains (0.25 cos + 0.21)/den = g_r4: it is non-zero at the
+    # errata D6: printed f_r4 contains (0.25 cos + 0.21)/den = g_r4: it is non-zero at the
     # upright rest state, where the exact f_r4 (from eq. 7) is 0. With that term removed (and
     # theta_dot^2 for theta^2, which only matters off theta_dot = theta) it matches the exact
     # f_r4 to the printed digits (1 %).
@@ -240,7 +240,7 @@ def test_ball_body_friction_differs_from_pham_by_design(pham, p):
 
 
 def test_free_spin_yaw_reproduces_corrected_eq13_erratum_d18():
-    # ERRATA D18: theta_z_ddot = -I_k r_k r_w tau_z / (r_w^2 I_k I_z
+    # errata D18: theta_z_ddot = -I_k r_k r_w tau_z / (r_w^2 I_k I_z
     # + 3 I_w r_k^2 sin^2(alpha) (I_k + I_z)), from our free-ball-spin derivation with
     # K_zz = 3 I_w (r_k sin a / r_w)^2 and T_z = +(r_k/r_w) tau_z (D20). Exact.
     p = pr.PhamParameters.symbolic()

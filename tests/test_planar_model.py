@@ -48,13 +48,13 @@ def with_friction(robot, b_g=2.0, d_g=1.5, b_b=0.3, d_b=0.2, v_s=1e-3):
 
 
 # ---------------------------------------------------------------------------------------------
-# Symbolic: the derivation reproduces Pham's eq. (7) and (8), corrected per ERRATA D1-D3, D20
+# Symbolic: the derivation reproduces Pham's eq. (7) and (8), corrected per errata D1-D3, D20
 # ---------------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("plane", ["yz", "xz"])
 def test_derived_M_C_G_Q_equal_pham_eq7_eq8_symbolically(plane):
-    # Source: Pham et al. 2018 eq. (7) (y-z) and (8) (x-z); G per ERRATA D2/D3; Q per D20 with
+    # Source: Pham et al. 2018 eq. (7) (y-z) and (8) (x-z); G per errata D2/D3; Q per D20 with
     # T_x = -(r_k/r_w) tau_x, T_y = -(r_k/r_w) tau_y. Exact: simplify(difference) == 0.
     p, subs = pham_substitutions()
     eqs = planar.derive_plane(plane)
@@ -79,7 +79,7 @@ def test_derived_M_C_G_Q_equal_pham_eq7_eq8_symbolically(plane):
 
 def test_derived_energies_equal_pham_sidebar():
     # Source: Pham et al. 2018 sidebar, T_x = T_kx + T_ax + T_wx (printed correctly) and
-    # V_x = m_a g l cos(theta_x) per ERRATA D1 (printed m_a g / cos theta_x). Exact.
+    # V_x = m_a g l cos(theta_x) per errata D1 (printed m_a g / cos theta_x). Exact.
     p, subs = pham_substitutions()
     eqs = planar.derive_plane("yz")
     (_, phi), (yd, phid) = eqs.q, eqs.qd
@@ -161,7 +161,7 @@ def test_manipulator_form_assembly_and_input_matrix():
 
 def test_actuator_inertia_reproduces_pham_wheel_energy(pham):
     # Pham sidebar T_wx = 3 I_w cos^2(alpha) / (4 r_w^2) (y_dot + r_k theta_dot)^2, i.e.
-    # K_xx = 3/2 I_w (r_k cos a / r_w)^2; ERRATA D18: K_zz = 3 I_w (r_k sin a / r_w)^2. The
+    # K_xx = 3/2 I_w (r_k cos a / r_w)^2; errata D18: K_zz = 3 I_w (r_k sin a / r_w)^2. The
     # off-diagonal entries vanish for three wheels at 120 deg. Rounding only (1e-12).
     k = planar.actuator_inertia_matrix(pham)
     a, iw, rk, rw = pham.drive.zenith_angle, pham.drive.wheel_inertia, 0.22, 0.1
@@ -287,7 +287,7 @@ def test_input_matrix_power_balance(builtin_robot):
 
 def test_pham_virtual_torques_give_pham_generalised_forces(pham):
     # Pham eq. (7)/(8): Q_x = [1/r_w, r_k/r_w] tau_x on (y_k, theta_x), Q_y = [-1/r_w, r_k/r_w]
-    # tau_y on (x_k, theta_y), through eq. (20) (drives.pham_motor_torque_matrix, ERRATA D20).
+    # tau_y on (x_k, theta_y), through eq. (20) (drives.pham_motor_torque_matrix, errata D20).
     # Yaw: Q_psi = -T_z = -(r_k/r_w) tau_z. Rounding (1e-12).
     plant = planar.PlanarPlant(pham)
     bv = plant.input_matrix() @ pham_motor_torque_matrix(pham)

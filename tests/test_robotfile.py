@@ -113,7 +113,7 @@ def test_bad_robot_file_one_line_error(tmp_path, label, mutate, field, allowed):
 
 
 def test_lotfiani_printed_yaw_inertia_rejected(tmp_path):
-    # ERRATA C8: Table 2's I_z = 37.187 violates the triangle inequality with I_x = I_y = 12.5.
+    # errata C8: Table 2's I_z = 37.187 violates the triangle inequality with I_x = I_y = 12.5.
     data = yaml.safe_load(resolve_robot_path("lotfiani-cmu-ballbot").read_text())
     data["body"]["inertia"] = [12.5, 12.5, 37.187]
     path = tmp_path / "l.yaml"

@@ -16,7 +16,7 @@ from ballbot.analysis.structure import decompose, decouple_inputs
 from ballbot.models.states import Signal
 from ballbot.models.threed import Ballbot3D
 
-# Bonci's linearised model (eq. 31-34 with ERRATA A7-A12, Table I), as in test_controllability.
+# Bonci's linearised model (eq. 31-34 with errata A7-A12, Table I), as in test_controllability.
 BONCI_STATES = ("phi", "p", "theta", "q", "psi", "r", "phi_b", "p_b", "theta_b", "q_b",
                 "x_b", "u_b", "y_b", "v_b")
 BONCI_GROUPS = (("phi", "p", "phi_b", "p_b"), ("theta", "q", "theta_b", "q_b"), ("psi", "r"),

@@ -541,7 +541,7 @@ def test_single_plane_motion_equals_planar_model(plant, name):
 
 
 def test_planar_limit_matches_pham_equation_7(plant):
-    """Pham et al. 2018, eq. (7) (y-z plane) and (8) (x-z plane), Table 1 values, ERRATA D1-D3:
+    """Pham et al. 2018, eq. (7) (y-z plane) and (8) (x-z plane), Table 1 values, errata D1-D3:
     M(q_x), C(q_x, q_x') q_x' and G(q_x), the same for q_y (with its signs)."""
     r = pham()
     p = plant(r)
@@ -572,7 +572,7 @@ def test_planar_limit_matches_pham_equation_7(plant):
 
 
 def test_bonci_linear_coefficients(plant):
-    """Bonci (MESA 2016), eq. (32)-(34) closed forms as corrected in ERRATA A7, A8, A10-A12, with
+    """Bonci (MESA 2016), eq. (32)-(34) closed forms as corrected in errata A7, A8, A10-A12, with
     Table I values. Bonci has no wheel inertia, so it is set to zero here; rtol 1e-12."""
     base = load_robot("bonci-ballbot")
     r = dataclasses.replace(base, drive=dataclasses.replace(base.drive, wheel_inertia=0.0))
@@ -594,14 +594,14 @@ def test_bonci_linear_coefficients(plant):
     np.testing.assert_allclose(bb[8], [0.0, s3 * b, -s3 * b], rtol=1e-12, atol=1e-15)
     # r_dot = b_bar (u1 + u2 + u3)
     np.testing.assert_allclose(bb[9], [b_bar] * 3, rtol=1e-12)
-    # ball rates: p_B = -y_dot / R_b, q_B = x_dot / R_b (ERRATA A4)
+    # ball rates: p_B = -y_dot / R_b, q_B = x_dot / R_b (errata A4)
     np.testing.assert_allclose([-aa[6, 2] / rb, aa[5, 3] / rb], [a_t, a_t], rtol=1e-12)
     np.testing.assert_allclose(-bb[6] / rb, [b_t, -b_t / 2, -b_t / 2], rtol=1e-12)
     np.testing.assert_allclose(bb[5] / rb, [0.0, s3 * b_t, -s3 * b_t], rtol=1e-12, atol=1e-14)
 
 
 def test_zhou_hong_tilt_coefficients(plant):
-    """Zhou & Hong (2012) corrected closed forms (ERRATA B8) with the wheel mass m_R = 0 (this
+    """Zhou & Hong (2012) corrected closed forms (errata B8) with the wheel mass m_R = 0 (this
     model lumps the wheels' mass into the body): a_61 = m_B g l M_tt / D and
     a_91 = -m_B g l M_pt / D, in the ball-angle coordinate theta_ball = x / r; rtol 1e-12."""
     r = load_robot("zhou-hong-ballbot")
@@ -638,7 +638,7 @@ def test_free_spin_reduces_to_locked_spin(plant):
 
 
 def test_free_spin_yaw_matches_pham_equation_13(plant):
-    """Pham et al. 2018, eq. (13) as corrected in ERRATA D18 (free ball spin, no pivot friction):
+    """Pham et al. 2018, eq. (13) as corrected in errata D18 (free ball spin, no pivot friction):
     theta_z'' = -I_k r_k r_w tau_z / (r_w^2 I_k I_z + 3 I_w r_k^2 sin^2(alpha) (I_k + I_z));
     rtol 1e-12."""
     r = pham()

@@ -108,7 +108,7 @@ def test_input_combinations_are_zhous():
 
 def test_our_linearisation_splits_into_zhous_subsystems():
     # Our 3D linearisation in Zhou's states and inputs is block diagonal (couplings dropped
-    # < 1e-12 of the largest entry) and equals ERRATA B8's closed forms with m_R = 0 (the
+    # < 1e-12 of the largest entry) and equals errata B8's closed forms with m_R = 0 (the
     # package lumps the wheel mass into the body; docs/validation.md section 7), 1e-9 relative.
     subs, residual = subsystems_from_linear_model(robot(), linear_3d())
     assert residual < 1e-12
@@ -119,7 +119,7 @@ def test_our_linearisation_splits_into_zhous_subsystems():
         assert ours_a == pytest.approx(a, rel=1e-9, abs=1e-9), k
         assert ours_b == pytest.approx((b @ T)[:, j], rel=1e-9, abs=1e-12), k
     # Zhou's printed structure: B_x = [0, 0, b_6,3, b_9,3], B_y = [0, 0, b_7,3, b_10,3],
-    # B_z = [0, b_8,1] (ERRATA B10).
+    # B_z = [0, b_8,1] (errata B10).
     assert subs["x"][1] == pytest.approx([0, 0, lumped["b_6_3"], lumped["b_9_3"]], rel=1e-9)
     assert subs["y"][1] == pytest.approx([0, 0, lumped["b_7_3"], lumped["b_10_3"]], rel=1e-9)
     assert subs["z"][1] == pytest.approx([0, lumped["b_8_1"]], rel=1e-9)
@@ -388,7 +388,7 @@ def test_scenarios_balance_on_the_3d_plant(name):
 
 
 def test_stabilize_settling_time_is_not_the_papers():
-    # Section 4.1 claims the tilt is stable within 0.4 s; ERRATA B13 found it unreproducible
+    # Section 4.1 claims the tilt is stable within 0.4 s; errata B13 found it unreproducible
     # with LQR alone. With the full multi-loop design the 2 % tilt settling time is 2.13 s
     # (docs, 0.05 s), 5x the claim; the tilt crosses zero at 0.15 s and undershoots by 56 %
     # of the initial roll (docs, 2 %). Yaw settles too (final |psi| < 0.01 deg).

@@ -1,4 +1,4 @@
-"""Zhou & Hong's closed-form linear subsystems: printed, corrected (ERRATA B8-B10), ours."""
+"""Zhou & Hong's closed-form linear subsystems: printed, corrected (errata B8-B10), ours."""
 
 from __future__ import annotations
 
@@ -27,14 +27,14 @@ def ours_3d():
 
 
 def test_table1_symbols():
-    # Table 1 (with ERRATA B11: I_xx, I_yy, I_zz, I_R, l) through the robot file.
+    # Table 1 (with errata B11: I_xx, I_yy, I_zz, I_R, l) through the robot file.
     p = params()
     assert (p.r, p.r_R, p.m_R, p.m_b, p.m_B) == (0.13, 0.06, 0.5, 33.1, 45.0)
     assert (p.I_xx, p.I_yy, p.I_zz, p.I_R, p.l) == (10.8, 10.8, 2.7, 0.0018, 0.6)
 
 
 def test_printed_formulas_are_the_published_model():
-    # ERRATA B9: the printed a, b (with vartheta) are self-consistent, i.e. equal to the B8 closed
+    # errata B9: the printed a, b (with vartheta) are self-consistent, i.e. equal to the B8 closed
     # forms with the two m_B terms deleted; b_8 is the same in both models. 1e-12 relative.
     p = params()
     printed = zr.printed_coefficients(p)
@@ -51,7 +51,7 @@ def test_printed_formulas_are_the_published_model():
 
 
 def test_printed_differ_by_errata_b8():
-    # ERRATA B8: with Table 1 a_9,1 changes by two orders of magnitude (x101 here), a_6,1 by a
+    # errata B8: with Table 1 a_9,1 changes by two orders of magnitude (x101 here), a_6,1 by a
     # factor 0.567, M_pt by x178 (the m_B r l term). Ratios to 3 significant digits.
     p = params()
     pr, co = zr.printed_coefficients(p), zr.corrected_coefficients(p)

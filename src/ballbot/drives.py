@@ -18,7 +18,7 @@ tangent u_i, no slip at the contact gives r_a psi_dot_i = (omega_rel x P_i) . u_
 Sign convention for actuator torque: tau_i is the torque that motor i applies to its wheel about
 the wheel's axle, positive in the sense of positive psi_dot_i. Pham's virtual torques
 tau_v = [tau_x, tau_y, tau_z] (eq. 14-20) relate to the physical ball torque by
-T = (r_k / r_w) diag(-1, -1, 1) tau_v (ERRATA D20); :func:`pham_virtual_to_ball_torque` gives
+T = (r_k / r_w) diag(-1, -1, 1) tau_v (errata D20); :func:`pham_virtual_to_ball_torque` gives
 that matrix.
 """
 
@@ -129,7 +129,7 @@ def ball_angular_velocity_from_wheel_speeds(
 def pham_virtual_to_ball_torque(robot: RobotParams) -> np.ndarray:
     """Matrix from Pham's virtual torques [tau_x, tau_y, tau_z] to the ball torque, shape (3, 3).
 
-    T = (r_k / r_w) diag(-1, -1, 1) tau_v (ERRATA D20). For drives without a wheel radius the
+    T = (r_k / r_w) diag(-1, -1, 1) tau_v (errata D20). For drives without a wheel radius the
     ratio r_k / r_w is taken as 1 (the virtual torques are then the ball torques up to sign).
     """
     ratio = robot.ball.radius / getattr(robot.drive, "actuator_radius", robot.ball.radius)

@@ -2,7 +2,7 @@
 
 A. Lotfiani, M. Keshmiri, M. Danesh, "Dynamic Analysis and Control Synthesis of a Spherical
 Wheeled Robot (Ballbot)", sections II (eq. 11-13), IV (fuzzy online trajectory planning) and V
-(eq. 16-19; ERRATA C5-C7). The derivation, the choices the paper leaves open and the comparison
+(eq. 16-19; errata C5-C7). The derivation, the choices the paper leaves open and the comparison
 with its claims are in ``docs/controller-lotfiani.md``.
 
 The loop (Fig. 4): per horizontal axis, the fuzzy planner (:mod:`ballbot.controllers.fuzzy`)
@@ -31,8 +31,8 @@ the two actuated rows then give the torques
 
 Lotfiani's eq. (17) with the yaw counted among the passive coordinates. With ``v`` from
 
-* CTM, eq. (16) (ERRATA C6): ``v = q_d_ddot + k_v (q_d_dot - q_dot) + k_p (q_d - q)``;
-* SMC, eq. (18)-(19) (ERRATA C7): ``q~ = q - q_d``, ``s = q~_dot + lambda q~``,
+* CTM, eq. (16) (errata C6): ``v = q_d_ddot + k_v (q_d_dot - q_dot) + k_p (q_d - q)``;
+* SMC, eq. (18)-(19) (errata C7): ``q~ = q - q_d``, ``s = q~_dot + lambda q~``,
   ``v = q_d_ddot - lambda q~_dot - eta sat(s / phi_b)``,
 
 the body angles of a plant equal to the nominal model obey ``e_ddot + k_v e_dot + k_p e = 0``
@@ -342,7 +342,7 @@ class _LotfianiDesign:
 
 @dataclass(frozen=True, eq=False)
 class LotfianiCTMDesign(_LotfianiDesign):
-    """Computed-torque body-angle control, eq. (16)-(17) (ERRATA C6).
+    """Computed-torque body-angle control, eq. (16)-(17) (errata C6).
 
     Attributes
     ----------
@@ -375,7 +375,7 @@ class LotfianiCTMDesign(_LotfianiDesign):
 
 @dataclass(frozen=True, eq=False)
 class LotfianiSMCDesign(_LotfianiDesign):
-    """Sliding-mode body-angle control with a boundary layer, eq. (18)-(19) (ERRATA C7).
+    """Sliding-mode body-angle control with a boundary layer, eq. (18)-(19) (errata C7).
 
     Attributes
     ----------

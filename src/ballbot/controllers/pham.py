@@ -37,7 +37,7 @@ from ballbot.models.states import IX, N_X, STATE_NAMES, STATE_UNITS
 from ballbot.params import RobotParams
 
 #: Published PI gains of the numerical-simulation section: K_pr = K_pp = 6, K_ir = K_ip = 36
-#: (magnitudes; the sign per plane is that of g(0), ERRATA D9).
+#: (magnitudes; the sign per plane is that of g(0), errata D9).
 PUBLISHED_PI_GAINS: tuple[float, float] = (6.0, 36.0)
 
 #: Published outer-loop LQR weights (numerical-simulation section).
@@ -46,7 +46,7 @@ PUBLISHED_WEIGHTS: dict[str, tuple[tuple[float, ...], float]] = {
     "xz": ((10.0, 5.0, 10.0, 5.0, 5.0), 2.0),  # Q_pa, R_pa
 }
 
-#: Published outer-loop gains K_r (yz) and K_p (xz) exactly as printed. ERRATA D17: the
+#: Published outer-loop gains K_r (yz) and K_p (xz) exactly as printed. errata D17: the
 #: printed order is [pos, vel, angle, rate, x5], not the declared [pos, angle, vel, rate, x5].
 PUBLISHED_OUTER_GAINS: dict[str, tuple[float, ...]] = {
     "yz": (-6.98, -4.45, 20.88, 6.09, 5.11),
@@ -54,7 +54,7 @@ PUBLISHED_OUTER_GAINS: dict[str, tuple[float, ...]] = {
 }
 
 #: Index into the printed gain vector of each entry of our order [pos, angle, vel, rate, x5]
-#: (ERRATA D17).
+#: (errata D17).
 PUBLISHED_ORDER: tuple[int, ...] = (0, 2, 1, 3, 4)
 
 #: Default yaw closed loop: natural frequency [rad/s] and damping ratio of the PD yaw design.
@@ -230,7 +230,7 @@ class YawDesign:
     ----------
     b : float
         Yaw acceleration per unit virtual yaw torque tau_z [rad/s^2 per N m] (negative for
-        Pham's convention, ERRATA D18).
+        Pham's convention, errata D18).
     a_psi : float
         Yaw acceleration per rad of yaw [1/s^2] (0 for a free body).
     a_rate : float
@@ -458,7 +458,7 @@ def design_pham_double_loop(
         Default: ``ballbot.models.planar.PlanarPlant(robot).linearize()``.
     pi_gains : {"published", "derived"} or (K_p, K_i) or mapping plane -> (K_p, K_i)
         ``"published"``: the magnitudes 6 and 36 with the sign of g(0) of each plane, so that
-        both inner loops are negative feedback (ERRATA D9). ``"derived"``: eq. (38)-(43) from
+        both inner loops are negative feedback (errata D9). ``"derived"``: eq. (38)-(43) from
         ``omega_n``, ``xi`` and our g(0). A pair is used as given (signs included) in both
         planes; a mapping ``{"yz": (K_p, K_i), "xz": (K_p, K_i)}`` per plane.
     omega_n : float
@@ -764,7 +764,7 @@ def closed_loop_matrix(
 def published_gain_comparison(design: PhamDoubleLoopDesign) -> list[dict[str, Any]]:
     """Our outer-loop gains against the published K_r, K_p, entry by entry.
 
-    The published vectors are read in the order of ERRATA D17 ([pos, vel, angle, rate, x5])
+    The published vectors are read in the order of errata D17 ([pos, vel, angle, rate, x5])
     and compared in ours ([pos, angle, vel, rate, x5]).
 
     Parameters
@@ -800,7 +800,7 @@ def published_gain_stability(design: PhamDoubleLoopDesign) -> list[dict[str, Any
     """Whether the published outer gains stabilise our augmented models.
 
     For each plane, the published vector is applied to ``A_aug - B_aug K`` read in the declared
-    order and in the order of ERRATA D17.
+    order and in the order of errata D17.
 
     Returns
     -------

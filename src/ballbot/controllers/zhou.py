@@ -28,8 +28,8 @@ held while a saturated motor would be pushed further into its limit (anti-windup
 integration).
 
 The subsystems come from the plant's own linearisation (``design_model="ours"``, default) or
-from Zhou's closed forms (``"zhou-corrected"``: ERRATA B8 with Table 1's wheel mass;
-``"zhou-printed"``: the coefficients as printed, ERRATA B10 applied), so that a user can see what
+from Zhou's closed forms (``"zhou-corrected"``: errata B8 with Table 1's wheel mass;
+``"zhou-printed"``: the coefficients as printed, errata B10 applied), so that a user can see what
 a design on the printed model does on the plant.
 """
 
@@ -260,8 +260,8 @@ def subsystems_from_closed_forms(
     robot : RobotParams
         Must match Zhou's geometry (three wheels at 0, 120, 240 deg, 45 deg, solid ball).
     which : {"zhou-corrected", "zhou-printed"}
-        ERRATA B8 closed forms with the robot's wheel mass, or the printed coefficients
-        (ERRATA B10's b_{10,3} and b_{8,1} in B_y, B_z).
+        errata B8 closed forms with the robot's wheel mass, or the printed coefficients
+        (errata B10's b_{10,3} and b_{8,1} in B_y, B_z).
 
     Returns
     -------

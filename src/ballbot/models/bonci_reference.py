@@ -1,4 +1,4 @@
-"""Bonci's 14-state linear ballbot model, as printed and as corrected (ERRATA A7-A12, A14).
+"""Bonci's 14-state linear ballbot model, as printed and as corrected (errata A7-A12, A14).
 
 A. Bonci, "New dynamic model for a Ballbot system" (IEEE/ASME MESA 2016), section VIII,
 linearises his Newton-Euler system (30) at the upright rest state into
@@ -11,9 +11,9 @@ with closed-form coefficients (32)-(34). Here phi, theta, psi are the body's rol
 (our q[2:5]) and p, q, r their rates; phi_b, theta_b and p_b, q_b the ball's rotation angles and
 rates about x and y; x_b, y_b and u_b, v_b the ball centre's position and velocity. Under
 rolling without slip these last eight are redundant: p_b = -v_b / R_b and q_b = u_b / R_b
-(eq. 26 with ERRATA A4), so X carries four combinations (x_b - R_b theta_b, u_b - R_b q_b,
+(eq. 26 with errata A4), so X carries four combinations (x_b - R_b theta_b, u_b - R_b q_b,
 y_b + R_b phi_b, v_b + R_b p_b) that no input or state can change: the 14-state model is
-controllable only to rank 10 (ERRATA A14). With C = I_14 it is trivially observable (rank 14),
+controllable only to rank 10 (errata A14). With C = I_14 it is trivially observable (rank 14),
 against the paper's claim.
 
 Bonci's model has no wheel inertia (the pendulum "including the three omniwheels" is one rigid
@@ -21,15 +21,15 @@ body, section VI-C, and Table I gives no wheel inertia), so compare it with our 
 wheel inertia set to zero (:func:`without_wheel_inertia`).
 
 Coefficients (D = I_p [I_b + R_b^2 (m_b + m_p)] + l^2 m_p (I_b + R_b^2 m_b), the determinant of
-the planar mass matrix; ERRATA A7):
+the planar mass matrix; errata A7):
 
     a  = g l m_p [I_b + R_b^2 (m_b + m_p)] / D                  a_{2,1} = a_{4,3}
     a~ = -g l m_p (R_b m_p l) / D                               a_{8,1} = a_{10,3}
     a^ = R_b a~                                                 a_{12,3} = -a_{14,1}
     b  = R_b cos(alpha) [I_b + R_b^2 (m_b + m_p) + R_b l m_p] / (R_w D)
     b- = -R_b sin(alpha) / (R_w I_pz)                           (yaw)
-    b~ = -R_b cos(alpha) [I_p + m_p l (l + R_b)] / (R_w D)      (ERRATA A8)
-    b^ = R_b b~                                                 (ERRATA A10)
+    b~ = -R_b cos(alpha) [I_p + m_p l (l + R_b)] / (R_w D)      (errata A8)
+    b^ = R_b b~                                                 (errata A10)
 
 The printed forms differ in a (denominator I_p [I_p + ...], A7), b~ (numerator
 I_p + m_p l (I + R_b), A8: evaluated here with the glyph "I" read as I_p, the only inertia
@@ -95,7 +95,7 @@ class BonciParameters:
     I_p : float
         Body inertia about x and y through its centre of mass (I_px = I_py) [kg m^2].
     I_pz : float
-        Body inertia about z [kg m^2] (not given in the paper, ERRATA A13).
+        Body inertia about z [kg m^2] (not given in the paper, errata A13).
     alpha : float
         Zenith angle of the wheel contacts [rad].
     g : float
@@ -165,7 +165,7 @@ def coefficients(params: BonciParameters, variant: str = "corrected") -> dict[st
     params : BonciParameters
     variant : {"corrected", "printed"}
         ``"printed"`` evaluates the formulas as printed (see the module docstring for how the
-        ambiguous ones are read); ``"corrected"`` applies ERRATA A7, A8, A10.
+        ambiguous ones are read); ``"corrected"`` applies errata A7, A8, A10.
 
     Returns
     -------
@@ -201,7 +201,7 @@ def state_space(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Bonci's A (14, 14) and B (14, 3) of eq. (31).
 
-    ``"corrected"``: every entry per ERRATA A7-A12. ``"printed"``: the entries listed in (33),
+    ``"corrected"``: every entry per errata A7-A12. ``"printed"``: the entries listed in (33),
     and for those (33) does not list (b_{2,3}, b_{4,3}, b_{6,2}, b_{6,3}, b_{8,3}, b_{10,3},
     b_{12,3}, b_{14,3}) the coefficients of eq. (34), all with the printed coefficient values.
 
@@ -354,7 +354,7 @@ class CoefficientRow:
     name : str
         The coefficient and where it appears.
     printed, corrected, ours : float
-        As printed, as corrected (ERRATA), and read from our numeric linearisation.
+        As printed, as corrected (errata), and read from our numeric linearisation.
     verdict : str
         ``"printed ok, corrected ok"`` etc.: agreement with ``ours`` to ``rtol`` relative.
     """
@@ -388,7 +388,7 @@ def coefficient_table(
     Returns
     -------
     list of CoefficientRow
-        The named coefficients of (32)-(33), the entries that ERRATA A9-A12 correct, b_{4,2}
+        The named coefficients of (32)-(33), the entries that errata A9-A12 correct, b_{4,2}
         (printed right) as a control and b_{14,2} = b^/2 (printed with the b^ of A10).
         Units: A entries 1/s^2 (rate rows of angles) or m/(s^2 rad); B entries 1/(kg m^2) or
         1/(kg m).
@@ -493,7 +493,7 @@ def observability_matrix(a: np.ndarray, c: np.ndarray, normalise: bool = True) -
 
 
 def uncontrollable_directions(ball_radius: float) -> np.ndarray:
-    """The four left null vectors of the 14-state controllability matrix (ERRATA A14), (4, 14).
+    """The four left null vectors of the 14-state controllability matrix (errata A14), (4, 14).
 
     Rows: x_b - R_b theta_b, u_b - R_b q_b, y_b + R_b phi_b, v_b + R_b p_b. Each combination
     stays constant (the velocity ones) or drifts at the constant velocity one (the position

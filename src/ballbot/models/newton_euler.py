@@ -1,7 +1,7 @@
 """The 3D ballbot by Newton-Euler: momentum balances of ball and body with reaction forces.
 
 An independent formulation of the 5-DOF 3D ballbot (A. Bonci, "New dynamic model for a Ballbot
-system", system (30), with ERRATA A4-A6 applied), written from first principles and assembled
+system", system (30), with errata A4-A6 applied), written from first principles and assembled
 numerically at each call. It shares the package's conventions (:mod:`ballbot.params`,
 :mod:`ballbot.models.states`) and so must give the same accelerations as the Lagrangian
 :class:`ballbot.models.threed.Ballbot3D`; on top of those it yields the constraint reactions:
@@ -26,7 +26,7 @@ Model (all vectors in world axes unless said otherwise)
   I_a psi_ddot_i = tau_i - s_i leaves the torque s_i = r_a F_i that it passes on to the ball
   through the tangential contact force F_i (a direct drive has I_a = 0, s = tau). The drive's
   torque on the ball is W^T s (body axes) and the body feels minus it: Bonci's U = -W^T s acts
-  on the body (ERRATA A5). Each wheel's spin is a one-degree-of-freedom rotor (kinetic energy
+  on the body (errata A5). Each wheel's spin is a one-degree-of-freedom rotor (kinetic energy
   1/2 I_a psi_dot_i^2 with psi_i a true coordinate; no gyroscopic coupling with the body's
   rotation, whose effect on the wheels is part of the body's inertia), as in the Kane
   derivation of :mod:`ballbot.models.threed`. See ``docs/model-newton-euler.md`` for why an

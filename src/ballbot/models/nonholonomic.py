@@ -40,7 +40,7 @@ nothing taken from the other models:
   d_g tanh(v / v_s) on each horizontal component of the ball centre's velocity; ball-body viscous
   b_b and Coulomb d_b tanh(w / v_s) on each component of omega_rel, as a torque on the ball with
   the reaction on the body. The viscous part is Lotfiani's idler friction read as a Rayleigh
-  dissipation function D = 1/2 b_b |omega_rel|^2, Q = -dD/dq_dot (ERRATA C3).
+  dissipation function D = 1/2 b_b |omega_rel|^2, Q = -dD/dq_dot (errata C3).
 
 Because the motor torques act on the actuator coordinates and reach the ball only through the
 contact constraints, the actuator rotor terms come out as -(d chi_i_dot / d u) I_a chi_i_ddot,

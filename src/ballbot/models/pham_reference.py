@@ -3,14 +3,14 @@
 D. B. Pham, H. Kim, J. Kim, S.-G. Lee, "Balancing and Transferring Control of a Ball Segway Using
 a Double-Loop Approach", IEEE Control Systems Magazine 38(2), 2018. These functions are
 *references*: the package's model is derived independently in :mod:`ballbot.models.planar`, and
-the tests compare the two. Each function names its equation and the ERRATA items it applies.
+the tests compare the two. Each function names its equation and the errata items it applies.
 
 Every function takes a :class:`PhamParameters` (numbers, or SymPy symbols from
 :meth:`PhamParameters.symbolic`), a :class:`~ballbot.params.RobotParams` or a built-in robot name,
 and returns NumPy arrays / floats for numbers and SymPy matrices / expressions for symbols.
 Pham's coordinates: q_x = [y_k, theta_x] (y-z plane, our [y, phi]), q_y = [x_k, theta_y] (x-z
 plane, our [x, theta]), yaw theta_z (our psi); tau_x, tau_y, tau_z are Pham's virtual torques,
-with the physical torque on the ball T = (r_k / r_w) [-tau_x, -tau_y, +tau_z] (ERRATA D20,
+with the physical torque on the ball T = (r_k / r_w) [-tau_x, -tau_y, +tau_z] (errata D20,
 :func:`ballbot.drives.pham_virtual_to_ball_torque`).
 
 Friction differs in kind from the package's model: Pham's D(q_dot) puts the "ball-body" friction
@@ -168,7 +168,7 @@ def gravity_vector_yz(p: PhamParameters | RobotParams | str, theta_x: Any, *,
                       printed: bool = False) -> Any:
     """G(q_x) of eq. (7): [0, -m_a g l sin theta_x].
 
-    ``printed=True`` gives the sidebar's second listing, [0, -m_a g / sin theta_x] (ERRATA D2);
+    ``printed=True`` gives the sidebar's second listing, [0, -m_a g / sin theta_x] (errata D2);
     eq. (7) itself prints the correct form.
     """
     p = _params(p)
@@ -180,7 +180,7 @@ def gravity_vector_yz(p: PhamParameters | RobotParams | str, theta_x: Any, *,
 
 def potential_energy_yz(p: PhamParameters | RobotParams | str, theta_x: Any, *,
                         printed: bool = False) -> Any:
-    """V_x of the sidebar: m_a g l cos theta_x (ERRATA D1); printed: m_a g / cos theta_x."""
+    """V_x of the sidebar: m_a g l cos theta_x (errata D1); printed: m_a g / cos theta_x."""
     p = _params(p)
     o = _ops(p, theta_x)
     if printed:
@@ -215,7 +215,7 @@ def friction_vector_yz(p: PhamParameters | RobotParams | str, y_dot: Any, theta_
 
 
 def input_vector_yz(p: PhamParameters | RobotParams | str) -> Any:
-    """Q_x / tau_x of eq. (7): [1/r_w, r_k/r_w] (ERRATA D20 for the meaning of tau_x)."""
+    """Q_x / tau_x of eq. (7): [1/r_w, r_k/r_w] (errata D20 for the meaning of tau_x)."""
     p = _params(p)
     return _ops(p).vector([1 / p.r_w, p.r_k / p.r_w])
 
@@ -242,7 +242,7 @@ def coriolis_matrix_xz(p: PhamParameters | RobotParams | str, theta_y: Any,
 
 def gravity_vector_xz(p: PhamParameters | RobotParams | str, theta_y: Any, *,
                       printed: bool = False) -> Any:
-    """G(q_y) of eq. (8): [0, -m_a g l sin theta_y] (ERRATA D3); printed: [0, -m_a g sin]."""
+    """G(q_y) of eq. (8): [0, -m_a g l sin theta_y] (errata D3); printed: [0, -m_a g sin]."""
     p = _params(p)
     o = _ops(p, theta_y)
     lever = 1 if printed else p.l
@@ -264,7 +264,7 @@ def friction_vector_xz(p: PhamParameters | RobotParams | str, x_dot: Any, theta_
 
 
 def input_vector_xz(p: PhamParameters | RobotParams | str) -> Any:
-    """Q_y / tau_y of eq. (8): [-1/r_w, r_k/r_w] (ERRATA D20)."""
+    """Q_y / tau_y of eq. (8): [-1/r_w, r_k/r_w] (errata D20)."""
     p = _params(p)
     return _ops(p).vector([-1 / p.r_w, p.r_k / p.r_w])
 
@@ -290,7 +290,7 @@ def g_r3(p: PhamParameters | RobotParams | str, theta_x: Any = 0.0, *,
     """g_r3 of eq. (11): d y_k_ddot / d u_x = [M(q_x)^-1 Q_x]_1.
 
     ``printed=True``: (0.06 cos + 0.21) / (0.075 cos - 0.65 cos^2 + 2.2), the paper's numbers
-    for Table 1 (ERRATA D8: g_r3(0) computed from Table 1 differs from the printed 0.17).
+    for Table 1 (errata D8: g_r3(0) computed from Table 1 differs from the printed 0.17).
     """
     p = _params(p)
     o = _ops(p, theta_x)
@@ -313,7 +313,7 @@ def g_p3(p: PhamParameters | RobotParams | str, theta_y: Any = 0.0, *,
          printed: bool = False) -> Any:
     """g_p3 of eq. (12): d x_k_ddot / d u_y; printed -(0.06 cos + 0.21) / den.
 
-    Negative (ERRATA D8), although the text gives g_p3(0) = 0.17.
+    Negative (errata D8), although the text gives g_p3(0) = 0.17.
     """
     p = _params(p)
     o = _ops(p, theta_y)
@@ -359,7 +359,7 @@ def f_r3(p: PhamParameters | RobotParams | str, theta_x: Any, theta_x_dot: Any,
     """f_r3 of eq. (11): y_k_ddot at zero input, [M^-1 (-C q_dot - D - G)]_1.
 
     ``printed=True``: the paper's numeric form for Table 1, with the friction symbols read as
-    ERRATA D4 says (b_y, d_y on y_k_dot; b_rx, d_rx on theta_x_dot). ERRATA D5: its numerator is
+    errata D4 says (b_y, d_y on y_k_dot; b_rx, d_rx on theta_x_dot). errata D5: its numerator is
     normalised by 1/1000, its denominator by about 1/1027, so it is about 2.7 % too large.
     """
     p = _params(p)
@@ -380,7 +380,7 @@ def f_r4(p: PhamParameters | RobotParams | str, theta_x: Any, theta_x_dot: Any,
     """f_r4 of eq. (11): theta_x_ddot at zero input.
 
     ``printed=True`` keeps the printed "0.32 theta_x^2 sin 2theta_x" and the spurious last term
-    (0.25 cos + 0.21)/den, which is g_r4 (ERRATA D6: theta_x_dot^2, and no such term).
+    (0.25 cos + 0.21)/den, which is g_r4 (errata D6: theta_x_dot^2, and no such term).
     """
     p = _params(p)
     if not printed:
@@ -400,7 +400,7 @@ def f_p3(p: PhamParameters | RobotParams | str, theta_y: Any, theta_y_dot: Any,
          *, printed: bool = False) -> Any:
     """f_p3 of eq. (12): x_k_ddot at zero input.
 
-    ``printed=True`` keeps the printed denominator 0.075 cos - 0.65 cos + 2.2 (ERRATA D7:
+    ``printed=True`` keeps the printed denominator 0.075 cos - 0.65 cos + 2.2 (errata D7:
     cos^2); the printed "0.44 b_x y_k_dot" is read as x_k_dot (there is no y_k in this plane).
     """
     p = _params(p)
@@ -453,7 +453,7 @@ def computed_coefficients(p: PhamParameters | RobotParams | str,
     Writing det M(q_x) = a cos + b cos^2 + c (b < 0), every term of eq. (11) is a trigonometric
     polynomial over det; the paper divides numerator and denominator by a common factor.
     ``normalization`` is that factor; the default, -b / 0.65 = m_a^2 l^2 / 0.65, reproduces the
-    printed cos^2 coefficient (1027.24 for Table 1, ERRATA D5). The f_r3 entries are given
+    printed cos^2 coefficient (1027.24 for Table 1, errata D5). The f_r3 entries are given
     inside the printed -0.05 {...}.
     """
     p = _params(p)
@@ -482,7 +482,7 @@ def computed_coefficients(p: PhamParameters | RobotParams | str,
 def pi_gains(g3: float, xi: float = 0.2, omega_n: float = 2.5) -> tuple[float, float]:
     """PI gains of eq. (38)-(39) (or (41)-(42)): K_p = 2 xi omega_n / g3, K_i = omega_n^2 / g3.
 
-    ERRATA D9: the published K_p = 6, K_i = 36 fit no single g3 (K_p / K_i = 2 xi / omega_n =
+    errata D9: the published K_p = 6, K_i = 36 fit no single g3 (K_p / K_i = 2 xi / omega_n =
     0.16, not 1/6); with g3 = g_p3(0) < 0 both x-z gains are negative.
     """
     return 2 * xi * omega_n / g3, omega_n**2 / g3
@@ -508,7 +508,7 @@ def mau_r(p: PhamParameters | RobotParams | str) -> Any:
 
 def mau_p(p: PhamParameters | RobotParams | str, *, printed: bool = False) -> Any:
     """mau_p: 2 r_w^2 r_k^2 det M(q_y = 0); printed with "2 I_y (m_a + m_k) r_k^2 I_w^2" where
-    r_w^2 belongs (ERRATA D14)."""
+    r_w^2 belongs (errata D14)."""
     p = _params(p)
     c2 = _ops(p).cos(p.alpha) ** 2
     m = p.m_a + p.m_k
@@ -529,7 +529,7 @@ def linear_model_r(p: PhamParameters | RobotParams | str, K_pr: Any, K_ir: Any,
     The PI-closed model (44) with u_x = K_pr (v_y - y_k_dot) + K_ir (x_5r - y_k) and Pham's
     friction D(q_x) (b_y on y_k_dot, b_rx on theta_x_dot), linearised at 0.
 
-    ``printed=False`` applies ERRATA D10 (factor 2 in a_r31, a_r35), D11 (r_k for m_k in a_r35),
+    ``printed=False`` applies errata D10 (factor 2 in a_r31, a_r35), D11 (r_k for m_k in a_r35),
     D12 (l in a_r42) and D13 (r_w^2 in a_r33); ``printed=True`` is the sidebar as published.
     """
     p = _params(p)
@@ -572,7 +572,7 @@ def linear_model_p(p: PhamParameters | RobotParams | str, K_pp: Any, K_ip: Any,
     """A_p (5x5) and B_p (5,) of eq. (45), x-z plane, x_pa = [x_k, theta_y, x_k_dot,
     theta_y_dot, x_5p], input v_x; u_y = K_pp (v_x - x_k_dot) + K_ip (x_5p - x_k).
 
-    ``printed=False`` applies ERRATA D10 (factor 2 in a_p31, a_p35, b_p3) and D14 (mau_p);
+    ``printed=False`` applies errata D10 (factor 2 in a_p31, a_p35, b_p3) and D14 (mau_p);
     ``printed=True`` is the sidebar as published.
     """
     p = _params(p)
@@ -618,7 +618,7 @@ def yaw_acceleration(p: PhamParameters | RobotParams | str, tau_z: Any, *,
                      printed: bool = False) -> Any:
     """theta_z_ddot of eq. (13) for the virtual yaw torque tau_z.
 
-    Corrected (ERRATA D18; free ball spin, wheels spinning at (r_k sin(alpha)/r_w) times the
+    Corrected (errata D18; free ball spin, wheels spinning at (r_k sin(alpha)/r_w) times the
     ball's spin relative to the body; sign for T_z = +(r_k/r_w) tau_z on the ball, D20):
 
         theta_z_ddot = -I_k r_k r_w tau_z / (r_w^2 I_k I_z + 3 I_w r_k^2 sin^2(alpha) (I_k + I_z)).

@@ -364,7 +364,7 @@ def derive_yaw(free_ball_spin: bool = False) -> PlaneEquations:
     Locked ball spin (the plant's model): q = (psi,), T = 1/2 (I_z + K_zz) psi_dot^2 with
     omega_rel_z = -psi_dot, so (I_z + K_zz) psi_ddot = -T_z - friction.
 
-    Free ball spin (``free_ball_spin=True``, Pham's eq. 13 as corrected in ERRATA D18): an extra
+    Free ball spin (``free_ball_spin=True``, Pham's eq. 13 as corrected in errata D18): an extra
     coordinate phi_z, the ball's spin about the vertical (inertia I_k, no friction with the floor),
     q = (phi_z, psi), omega_rel_z = phi_z_dot - psi_dot,
     T = 1/2 I_k phi_z_dot^2 + 1/2 I_z psi_dot^2 + 1/2 K_zz omega_rel_z^2.

@@ -7,7 +7,7 @@ the 5-DOF model q = [phi_x, phi_y, phi_z, theta_x, theta_y] linearised at uprigh
     x: x_x = [phi_x, theta_x, phi_x_dot, theta_x_dot],  A_x rows a_{6,1}, a_{9,1},
        B_x = [0, 0, b_{6,3}, b_{9,3}] (u_3 + u_2 - 2 u_1);
     y: x_y = [phi_y, theta_y, phi_y_dot, theta_y_dot],  A_y rows a_{7,2}, a_{10,2},
-       B_y = [0, 0, b_{7,3}, b_{10,3}] (u_3 - u_2)      (printed "... b_{7,3}, 1": ERRATA B10);
+       B_y = [0, 0, b_{7,3}, b_{10,3}] (u_3 - u_2)      (printed "... b_{7,3}, 1": errata B10);
     z: x_z = [phi_z, phi_z_dot],  B_z = [0, b_{8,1}] (u_1 + u_2 + u_3)   (printed "b_0 z").
 
 Coordinates. phi = [phi_x, phi_y, phi_z] are the body's angles, R_2 = Rx(phi_x) Ry(phi_y)
@@ -26,10 +26,10 @@ Hence, against a package linear model (states x, y, phi, theta, psi and rates):
 * b_{8,j} = d psi_ddot / d u_j.
 
 Zhou's wheel torques have the package's sign and numbering (wheel i at azimuth 0, 120, 240 deg:
-B(0) of eq. 10 equals the package's input matrix, ERRATA B6).
+B(0) of eq. 10 equals the package's input matrix, errata B6).
 
 The printed coefficients belong to a model whose body kinetic energy is 1/2 m_B |v_O|^2 instead of
-1/2 m_B |v_O + omega_B x r_OB|^2 (ERRATA B8); the corrected closed forms restore m_B l^2 in M_pp
+1/2 m_B |v_O + omega_B x r_OB|^2 (errata B8); the corrected closed forms restore m_B l^2 in M_pp
 and m_B r l in M_pt. Zhou's model also has a wheel mass m_R, each wheel centre at r + r_R from the
 ball centre, on top of m_B, whose Table 1 value already includes the wheels; the package lumps
 the wheels into the body (m_R = 0 here) and keeps only their spin relative to the body (inertia
@@ -137,7 +137,7 @@ def zhou_parameters(robot: RobotParams) -> ZhouParameters:
 
 
 def printed_coefficients(p: ZhouParameters) -> dict[str, float]:
-    """The coefficients exactly as printed in section 3 (with ERRATA B10's b_{10,3}, b_{8,1}).
+    """The coefficients exactly as printed in section 3 (with errata B10's b_{10,3}, b_{8,1}).
 
     Returns
     -------
@@ -186,7 +186,7 @@ def printed_coefficients(p: ZhouParameters) -> dict[str, float]:
 
 
 def mass_terms(p: ZhouParameters, *, com_offset: bool = True) -> dict[str, float]:
-    """M_tt, M_pp (x and y planes), M_pt, M_zz and the determinants D (ERRATA B8).
+    """M_tt, M_pp (x and y planes), M_pt, M_zz and the determinants D (errata B8).
 
     Parameters
     ----------
@@ -216,10 +216,10 @@ def mass_terms(p: ZhouParameters, *, com_offset: bool = True) -> dict[str, float
 
 
 def corrected_coefficients(p: ZhouParameters, *, com_offset: bool = True) -> dict[str, float]:
-    """The closed forms of ERRATA B8 (same keys as :func:`printed_coefficients`, less the
+    """The closed forms of errata B8 (same keys as :func:`printed_coefficients`, less the
     vartheta entries, plus :func:`mass_terms`).
 
-    With ``com_offset=False`` they reproduce the printed coefficients (ERRATA B9: the printed
+    With ``com_offset=False`` they reproduce the printed coefficients (errata B9: the printed
     ones are these with the two m_B terms deleted).
     """
     m = mass_terms(p, com_offset=com_offset)
@@ -358,9 +358,9 @@ class CoefficientRow:
     printed : float
         As printed (Table 1's m_R); NaN where the paper prints no value.
     corrected : float
-        ERRATA B8 closed form with Table 1's m_R (Zhou's wheel masses on top of m_B).
+        errata B8 closed form with Table 1's m_R (Zhou's wheel masses on top of m_B).
     corrected_lumped : float
-        ERRATA B8 closed form with m_R = 0 (wheels lumped into m_B, as the package does).
+        errata B8 closed form with m_R = 0 (wheels lumped into m_B, as the package does).
     ours : float
         From the package's linear model.
     must_match : bool
@@ -395,7 +395,7 @@ def coefficient_table(
     mass_matrix: np.ndarray | None = None,
     rtol: float = 1e-9,
 ) -> list[CoefficientRow]:
-    """Zhou's coefficients as printed, corrected (ERRATA B8-B10) and ours, with verdicts.
+    """Zhou's coefficients as printed, corrected (errata B8-B10) and ours, with verdicts.
 
     Parameters
     ----------
@@ -427,7 +427,7 @@ def coefficient_table(
     for name in _ROWS:
         key = "b_10_3" if name == "B_y_4" else name
         if name == "B_y_4":
-            pr = 1.0                               # printed "[0, 0, b_7,3, 1]" (ERRATA B10)
+            pr = 1.0                               # printed "[0, 0, b_7,3, 1]" (errata B10)
         elif name.startswith(("M_", "D_")):
             pr = printed_model[key]                # not printed: implied by the printed a, b
         else:

@@ -4,7 +4,7 @@ name: bonci-ballbot
 source: "A. Bonci, New dynamic model for a Ballbot system, IEEE/ASME MESA 2016, Table I"
 notes: >-
   Table I gives one body inertia (0.47 kg m^2), used for the x and y axes (I_px = I_py = I_p).
-  The yaw inertia I_pz and the wheel inertia are not given anywhere in the paper (ERRATA A13):
+  The yaw inertia I_pz and the wheel inertia are not given anywhere in the paper (errata A13):
   both are estimated below. Motors: Pololu 1446, 102.083:1 gearbox, 6533 counts per output
   revolution; no electrical constants are given, so no motor block.
 gravity: 9.81
@@ -20,7 +20,7 @@ drive:
   kind: omniwheels
   wheels: 3
   zenith_angle_deg: 40.0        # alpha
-  azimuths_deg: [0, 120, 240]   # beta = 0, beta +- 2 pi/3 (ERRATA A1)
+  azimuths_deg: [0, 120, 240]   # beta = 0, beta +- 2 pi/3 (errata A1)
   wheel_radius: 0.053           # R_w [m]
   wheel_inertia: 0.00015        # estimated
   wheel_mass: 0.107             # 107 g

@@ -3,7 +3,7 @@
 name: zhou-hong-ballbot
 source: "Zhou Aiguo, Hong Jia, Modeling and Control Design for a Ballbot, Mechatronics (Jidian Yitihua), 2012, Table 1"
 notes: >-
-  Table 1 prints T_xx, T_yy, T_zz, T_R and 'I = 0.6 m' (ERRATA B11: I_xx, I_yy, I_zz, I_R, l).
+  Table 1 prints T_xx, T_yy, T_zz, T_R and 'I = 0.6 m' (errata B11: I_xx, I_yy, I_zz, I_R, l).
   The body mass of 45 kg includes the omniwheels.
 gravity: 9.81
 ball:

@@ -26,7 +26,7 @@ paper_results:
     unit: s
     metric: settling_time_tilt_s
     tolerance: 0.25
-    note: "Section 4.1: the tilt 'reaches a stable state within 0.4 s' (Fig. 4, missing). The claim is a bound; the 25 % band only frames the verdict. Ours is the 2 % settling time of the tilt; not reproducible with the published weights on either model (ERRATA B13; docs/controller-zhou.md), the tilt crosses zero after 0.15 s and undershoots"
+    note: "Section 4.1: the tilt 'reaches a stable state within 0.4 s' (Fig. 4, missing). The claim is a bound; the 25 % band only frames the verdict. Ours is the 2 % settling time of the tilt; not reproducible with the published weights on either model (errata B13; docs/controller-zhou.md), the tilt crosses zero after 0.15 s and undershoots"
   - quantity: "peak tilt (initial tilt, our choice)"
     value: null
     unit: deg
