@@ -9,6 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ballbot.models.nonholonomic import NonholonomicBallbot
+from ballbot.models.threed import Ballbot3D
 from ballbot.params import Friction
 from ballbot.robotfile import builtin_robot_names, load_robot
 
@@ -28,11 +29,10 @@ def plant(name: str, constraints: str = "package", frictionless: bool = False,
 
 @functools.cache
 def reference(name: str, friction: Friction | None = None):
-    threed = pytest.importorskip("ballbot.models.threed")
     robot = load_robot(name)
     if friction is not None:
         robot = robot.with_changes(friction=friction)
-    return threed.Ballbot3D(robot)
+    return Ballbot3D(robot)
 
 
 def random_state(rng: np.random.Generator) -> np.ndarray:
@@ -61,7 +61,7 @@ def test_accelerations_equal_ballbot3d(name):
 
 def test_accelerations_equal_ballbot3d_with_friction():
     # All four friction laws on (viscous + smoothed Coulomb at both contacts): same convention
-    # as Ballbot3D (the idler friction as a Rayleigh function, ERRATA C3); 1e-9 relative.
+    # as Ballbot3D (the idler friction as a Rayleigh function, errata C3); 1e-9 relative.
     fric = Friction(ball_ground_viscous=3.0, ball_ground_coulomb=2.0, ball_body_viscous=0.4,
                     ball_body_coulomb=0.7, smoothing_velocity=0.05)
     nh = NonholonomicBallbot(load_robot("pham-ball-segway").with_changes(friction=fric))

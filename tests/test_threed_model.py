@@ -12,8 +12,6 @@ import math
 import pickle
 import subprocess
 import sys
-import time
-import timeit
 
 import numpy as np
 import pytest
@@ -23,6 +21,7 @@ from scipy.integrate import solve_ivp
 
 from ballbot.drives import pham_motor_torque_matrix
 from ballbot.models import codegen
+from ballbot.models.planar import PlanarPlant
 from ballbot.models.threed import Ballbot3D, ModelOptions, numeric_module
 from ballbot.params import DirectDrive, Friction, OmniwheelDrive, RobotParams
 from ballbot.robotfile import builtin_robot_names, load_robot
@@ -40,15 +39,13 @@ def cold_cache(tmp_path_factory: pytest.TempPathFactory):
     mp = pytest.MonkeyPatch()
     mp.setenv(codegen.ENV_CACHE_DIR, str(path))
     codegen.clear_memory_cache()
-    timings: dict[ModelOptions, float] = {}
-    generated = codegen.STATS.generated
+    generated: dict[ModelOptions, int] = {}
     for opts in (ModelOptions("neglected", False), ModelOptions("neglected", True),
                  ModelOptions("free", False), ModelOptions("free", True)):
-        t0 = time.perf_counter()
+        before = codegen.STATS.generated
         numeric_module(opts)
-        timings[opts] = time.perf_counter() - t0
-    assert codegen.STATS.generated == generated + 4, "the cache directory was not empty"
-    yield {"path": path, "cold_seconds": timings}
+        generated[opts] = codegen.STATS.generated - before
+    yield {"path": path, "generated": generated}
     mp.undo()
     codegen.clear_memory_cache()
 
@@ -155,10 +152,10 @@ def test_import_derives_nothing():
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 
-def test_cold_derivation_is_fast(cold_cache):
-    """Derivation + generation of each structure takes well under a minute (measured: ~3 s)."""
-    for opts, seconds in cold_cache["cold_seconds"].items():
-        assert seconds < 45.0, (opts, seconds)
+def test_cold_load_derives_each_structure_once_into_its_own_file(cold_cache):
+    """Into an empty cache each structure is derived and generated exactly once, one file each
+    (how long that takes is benchmarks/run.py's job, not a test's)."""
+    assert cold_cache["generated"] == {opts: 1 for opts in cold_cache["generated"]}
     files = sorted(cold_cache["path"].glob("threed_*.py"))
     assert len(files) == 4
 
@@ -167,12 +164,9 @@ def test_second_load_reads_the_cache_without_deriving(cold_cache):
     opts = ModelOptions("neglected", False)
     codegen.clear_memory_cache()
     before = dataclasses.replace(codegen.STATS)
-    t0 = time.perf_counter()
     mod = numeric_module(opts)
-    warm = time.perf_counter() - t0
     assert codegen.STATS.generated == before.generated
     assert codegen.STATS.loaded_from_disk == before.loaded_from_disk + 1
-    assert warm < 1.0, warm
     assert mod.KEY == opts.key()
     numeric_module(opts)  # now from memory
     assert codegen.STATS.memory_hits == before.memory_hits + 1
@@ -220,15 +214,6 @@ def test_pickle_round_trip(plant):
     x = random_state(np.random.default_rng(1))
     u = np.array([1.0, -2.0, 0.5])
     np.testing.assert_array_equal(q.dynamics(0.0, x, u), p.dynamics(0.0, x, u))
-
-
-def test_dynamics_call_is_fast(plant):
-    """Target < 40 us per call (measured ~11 us on the development machine)."""
-    p = plant(four_wheel_robot())
-    x = random_state(np.random.default_rng(2))
-    u = np.array([0.5, -0.2, 0.3, 0.1])
-    best = min(timeit.repeat(lambda: p.dynamics(0.0, x, u), number=2000, repeat=5)) / 2000
-    assert best < 40e-6, f"{best * 1e6:.1f} us per call"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -525,10 +510,9 @@ def test_linearization_at_equilibria(plant):
 def test_upright_linearization_equals_planar_model(plant, name):
     """For every built-in robot the 3D linearisation at upright equals PlanarPlant's, block by
     block (x-z plane, y-z plane, yaw) and with zero coupling between the blocks."""
-    planar = pytest.importorskip("ballbot.models.planar")
     robot = load_robot(name)
     l3 = plant(robot).linearize()
-    lp = planar.PlanarPlant(robot).linearize()
+    lp = PlanarPlant(robot).linearize()
     scale_a, scale_b = np.abs(lp.A).max(), np.abs(lp.B).max()
     np.testing.assert_allclose(l3.A, lp.A, rtol=1e-12, atol=1e-13 * scale_a)
     np.testing.assert_allclose(l3.B, lp.B, rtol=1e-12, atol=1e-13 * scale_b)
@@ -542,9 +526,8 @@ def test_upright_linearization_equals_planar_model(plant, name):
 def test_single_plane_motion_equals_planar_model(plant, name):
     """Nonlinear: motion in one vertical plane at psi = 0, driven in that plane, has exactly the
     planar model's accelerations (the decoupled model is exact there)."""
-    planar = pytest.importorskip("ballbot.models.planar")
     robot = load_robot(name)
-    p3, pp = plant(robot), planar.PlanarPlant(robot)
+    p3, pp = plant(robot), PlanarPlant(robot)
     rng = np.random.default_rng(10)
     for coords, axis in (((0, 3), 1), ((1, 2), 0)):
         x = np.zeros(10)
@@ -558,7 +541,7 @@ def test_single_plane_motion_equals_planar_model(plant, name):
 
 
 def test_planar_limit_matches_pham_equation_7(plant):
-    """Pham et al. 2018, eq. (7) (y-z plane) and (8) (x-z plane), Table 1 values, ERRATA D1-D3:
+    """Pham et al. 2018, eq. (7) (y-z plane) and (8) (x-z plane), Table 1 values, errata D1-D3:
     M(q_x), C(q_x, q_x') q_x' and G(q_x), the same for q_y (with its signs)."""
     r = pham()
     p = plant(r)
@@ -589,7 +572,7 @@ def test_planar_limit_matches_pham_equation_7(plant):
 
 
 def test_bonci_linear_coefficients(plant):
-    """Bonci (MESA 2016), eq. (32)-(34) closed forms as corrected in ERRATA A7, A8, A10-A12, with
+    """Bonci (MESA 2016), eq. (32)-(34) closed forms as corrected in errata A7, A8, A10-A12, with
     Table I values. Bonci has no wheel inertia, so it is set to zero here; rtol 1e-12."""
     base = load_robot("bonci-ballbot")
     r = dataclasses.replace(base, drive=dataclasses.replace(base.drive, wheel_inertia=0.0))
@@ -611,14 +594,14 @@ def test_bonci_linear_coefficients(plant):
     np.testing.assert_allclose(bb[8], [0.0, s3 * b, -s3 * b], rtol=1e-12, atol=1e-15)
     # r_dot = b_bar (u1 + u2 + u3)
     np.testing.assert_allclose(bb[9], [b_bar] * 3, rtol=1e-12)
-    # ball rates: p_B = -y_dot / R_b, q_B = x_dot / R_b (ERRATA A4)
+    # ball rates: p_B = -y_dot / R_b, q_B = x_dot / R_b (errata A4)
     np.testing.assert_allclose([-aa[6, 2] / rb, aa[5, 3] / rb], [a_t, a_t], rtol=1e-12)
     np.testing.assert_allclose(-bb[6] / rb, [b_t, -b_t / 2, -b_t / 2], rtol=1e-12)
     np.testing.assert_allclose(bb[5] / rb, [0.0, s3 * b_t, -s3 * b_t], rtol=1e-12, atol=1e-14)
 
 
 def test_zhou_hong_tilt_coefficients(plant):
-    """Zhou & Hong (2012) corrected closed forms (ERRATA B8) with the wheel mass m_R = 0 (this
+    """Zhou & Hong (2012) corrected closed forms (errata B8) with the wheel mass m_R = 0 (this
     model lumps the wheels' mass into the body): a_61 = m_B g l M_tt / D and
     a_91 = -m_B g l M_pt / D, in the ball-angle coordinate theta_ball = x / r; rtol 1e-12."""
     r = load_robot("zhou-hong-ballbot")
@@ -655,7 +638,7 @@ def test_free_spin_reduces_to_locked_spin(plant):
 
 
 def test_free_spin_yaw_matches_pham_equation_13(plant):
-    """Pham et al. 2018, eq. (13) as corrected in ERRATA D18 (free ball spin, no pivot friction):
+    """Pham et al. 2018, eq. (13) as corrected in errata D18 (free ball spin, no pivot friction):
     theta_z'' = -I_k r_k r_w tau_z / (r_w^2 I_k I_z + 3 I_w r_k^2 sin^2(alpha) (I_k + I_z));
     rtol 1e-12."""
     r = pham()
