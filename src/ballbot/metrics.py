@@ -50,6 +50,11 @@ def peak_tilt(result: SimResult) -> float:
     return float(np.max(result.tilt()))
 
 
+def final_tilt(result: SimResult) -> float:
+    """Tilt ``arccos(cos(phi) cos(theta))`` at ``t_end`` [rad]: is the body upright at the end."""
+    return float(result.tilt()[-1])
+
+
 # --------------------------------------------------------------------------- settling
 def settling_time_from_error(
     time: np.ndarray, error: np.ndarray, band: float = DEFAULT_BAND, *, start: float = 0.0
@@ -187,33 +192,88 @@ def peak_yaw_error(result: SimResult) -> float:
 
 
 # --------------------------------------------------------------------------- actuators
+AT_LIMIT_RTOL = 1e-9
+"""A torque within this fraction of its limit counts as at the limit (clipping gives it
+exactly; the tolerance only absorbs rounding in a limit that went through a file)."""
+
+
 def max_motor_torque(result: SimResult) -> float:
     """Largest applied actuator torque magnitude [N m]; ``nan`` without actuators."""
     return float(np.max(np.abs(result.inputs))) if result.inputs.size else math.nan
 
 
 def max_commanded_torque(result: SimResult) -> float:
-    """Largest torque magnitude the controller asked for, before saturation [N m]."""
+    """Largest torque magnitude the controller returned [N m], before the simulation's limit.
+
+    A controller that clips its output to a limit of its own (the built-in ones with a torque
+    limit do) returns at most that limit: this is then not its unclipped demand.
+    """
     u = result.commanded_inputs
     return float(np.max(np.abs(u))) if u.size else math.nan
 
 
-def saturation_fraction(result: SimResult) -> float:
-    """Fraction of the run's time during which at least one actuator was saturated.
+def torque_limits(result: SimResult) -> np.ndarray:
+    """The torque limit in force on each actuator [N m], shape (n_u,); ``inf`` where none.
 
-    A sample interval counts as saturated when an applied torque differs from the commanded
-    one; the intervals are weighted by their length. 0 for a run of one row. A run with a
-    sensor or actuator model (whose applied torques differ from the commands by design: delay,
-    electrical lag, back-EMF between samples) records the signal ``actuator_limited``, 1 where
-    a torque, voltage or current limit was active at the sample; that signal is used instead.
+    The smaller of the simulation's limit (``settings["torque_limit_Nm"]``) and the
+    controller's own (``settings["controller_torque_limit_Nm"]``), each a number or one per
+    actuator; a missing, null or unreadable entry is no limit.
+    """
+    n_u = result.inputs.shape[1]
+    out = np.full(n_u, math.inf)
+    for key in ("torque_limit_Nm", "controller_torque_limit_Nm"):
+        value = result.settings.get(key)
+        if value is None:
+            continue
+        try:
+            arr = np.broadcast_to(np.asarray(value, dtype=float), (n_u,))
+        except (TypeError, ValueError):
+            continue
+        out = np.fmin(out, np.where(np.isnan(arr), math.inf, arr))
+    return out
+
+
+def saturated_samples(result: SimResult) -> np.ndarray:
+    """Which rows have an actuator at its torque limit, shape (N,) of bool.
+
+    Row k counts when, for at least one actuator i, with L_i from :func:`torque_limits`:
+
+    * the torque the controller returned sits at the limit, ``|c_i| >= L_i`` (its unclipped
+      demand reached or exceeded the limit: a controller that clips its own output returns
+      exactly L_i then, and the loop clips a larger one to L_i), or
+    * the applied torque sits at the limit, ``|u_i| >= L_i``, or
+    * without an actuator or sensor model, the applied torque differs from the returned one
+      (the loop clipped it; this also holds for results whose limits were not recorded), or
+    * with one, the recorded flag ``actuator_limited`` is 1 (a torque, voltage or current
+      limit of the motor drivers was active at the sample).
+
+    "At the limit" allows a relative rounding of :data:`AT_LIMIT_RTOL`.
+    """
+    limit = torque_limits(result) * (1.0 - AT_LIMIT_RTOL)
+    with np.errstate(invalid="ignore"):  # a non-finite command (a failed run) is no limit
+        sat = np.any((np.abs(result.commanded_inputs) >= limit)
+                     | (np.abs(result.inputs) >= limit), axis=1)
+    if "actuator_limited" in result.signals:
+        sat |= result.signals["actuator_limited"] > 0.0
+    else:
+        sat |= np.any(result.inputs != result.commanded_inputs, axis=1)
+    return sat
+
+
+def saturation_fraction(result: SimResult) -> float:
+    """Fraction of the run's time during which at least one actuator was at its torque limit.
+
+    Each controller sample's torques are held until the next sample; a sample counts as
+    saturated by :func:`saturated_samples` (its demand reached the limit, or the applied torque
+    sits at it) and is weighted by the length of its interval, so for a run sampled at a fixed
+    period this is the fraction of controller samples that were saturated (the last row, the
+    end of the run, holds nothing). 0 for a run of one row; 1 for a run whose torques sit at
+    their limit throughout.
     """
     t = result.time
     if t.size < 2 or t[-1] == t[0] or result.inputs.size == 0:
         return 0.0
-    if "actuator_limited" in result.signals:
-        sat = (result.signals["actuator_limited"] > 0.0)[:-1]
-    else:
-        sat = np.any(result.inputs != result.commanded_inputs, axis=1)[:-1]
+    sat = saturated_samples(result)[:-1]
     return float(np.sum(np.diff(t)[sat]) / (t[-1] - t[0]))
 
 
@@ -688,8 +748,9 @@ def summary_metrics(
 ) -> dict[str, tuple[float, str]]:
     """The standard metrics of a run: name -> (value, unit).
 
-    Keys: ``peak_tilt_deg``, ``settling_time_tilt_s``, ``settling_time_position_s``,
-    ``final_position_error_m``, ``peak_tracking_error_m``, ``rms_tracking_error_m``,
+    Keys: ``peak_tilt_deg``, ``final_tilt_deg``, ``settling_time_tilt_s``,
+    ``settling_time_position_s``, ``final_position_error_m``, ``peak_tracking_error_m``,
+    ``rms_tracking_error_m``,
     ``final_yaw_error_deg``, ``max_motor_torque_Nm``, ``max_commanded_torque_Nm``,
     ``saturation_fraction``, ``t_end_s``, ``peak_roll_deg``, ``peak_pitch_deg``, and for a run
     with disturbances ``peak_roll_after_disturbance_deg``, ``peak_pitch_after_disturbance_deg``
@@ -716,6 +777,7 @@ def summary_metrics(
     """
     out = {
         "peak_tilt_deg": (math.degrees(peak_tilt(result)), "deg"),
+        "final_tilt_deg": (math.degrees(final_tilt(result)), "deg"),
         "peak_roll_deg": (math.degrees(peak_abs_state(result, "phi")), "deg"),
         "peak_pitch_deg": (math.degrees(peak_abs_state(result, "theta")), "deg"),
         "settling_time_tilt_s": (settling_time_tilt(result), "s"),

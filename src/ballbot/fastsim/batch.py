@@ -51,6 +51,7 @@ from ballbot.fastsim.linear_controller import (
     reference_vector,
     to_linear_controller,
 )
+from ballbot.fastsim.lotfiani import FIELDS as LOTFIANI_FIELDS
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
 from ballbot.models.states import N_X, STATE_NAMES
@@ -201,9 +202,25 @@ class BatchResult:
             input_units=tuple(s.unit for s in plant.inputs),
             state_names=tuple(s.name for s in plant.state),
             state_units=tuple(s.unit for s in plant.state),
-            settings=dict(self.settings) | hw.settings(i),
+            settings=dict(self.settings) | _run_limits(c, i) | hw.settings(i),
             disturbances=tuple(describe(d) for d in c["disturbances"][i]),
         )
+
+
+def _run_limits(context: dict[str, Any], i: int) -> dict[str, Any]:
+    """Run ``i``'s torque limits for its result's settings, as the reference records them."""
+    from ballbot.simulation.loop import limit_list
+
+    n_u = context["torque_limits"].shape[1]
+    return {"torque_limit_Nm": limit_list(context["torque_limits"][i], n_u),
+            "controller_torque_limit_Nm": limit_list(context["controller_limits"][i], n_u)}
+
+
+def _own_limit(ctrl: LinearController | LotfianiForm) -> Any:
+    """The limit a controller form clips its outputs to [N m] (inf: none)."""
+    if isinstance(ctrl, LotfianiForm):
+        return ctrl.real[LOTFIANI_FIELDS.index("torque_limit")]
+    return ctrl.u_max
 
 
 # --------------------------------------------------------------------------- preparation
@@ -694,7 +711,8 @@ def simulate_batch(
     context = {"plant": plant, "reference": reference, "disturbances": dists,
                "refs": refs, "interval_t0": gridc["it0"], "interval_range": run_range,
                "t_final": t_final, "fall_tilt": fall_tilt, "robot_names": robot_names,
-               "controller_names": [c.name for c in ctrls], "hardware": hw}
+               "controller_names": [c.name for c in ctrls], "hardware": hw,
+               "torque_limits": lim, "controller_limits": [_own_limit(c) for c in ctrls]}
     return BatchResult(
         status=out["o_status"], t_end=out["o_tend"], x_end=out["o_xend"],
         peak_tilt=np.arccos(np.clip(out["o_cmin"], -1.0, 1.0)), max_torque=out["o_umax"],

@@ -280,6 +280,11 @@ class LinearControllerRunner:
         """Controller state, shape (n_c,)."""
         return self._xc.copy()
 
+    @property
+    def torque_limit(self) -> np.ndarray:
+        """The limit the outputs are clipped to, one per output [N m] (as the controllers')."""
+        return self.lti.u_max.copy()
+
     def reset(self) -> None:
         """Forget the state; the next sample starts from ``xc0 + X0 y``."""
         self._xc = np.zeros(self.lti.n_c)

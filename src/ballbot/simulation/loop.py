@@ -322,6 +322,9 @@ def simulate(
         "t_final_s": t_final,
         "integrator": method,
         "torque_limit_Nm": None if limit is None else limit.tolist(),
+        # the controller clips its own output too (before the loop): with this the metrics
+        # tell a torque at the limit (saturated) from one below it
+        "controller_torque_limit_Nm": limit_list(getattr(controller, "torque_limit", None), n_u),
         "fall_tilt_rad": None if fall_tilt is None else float(fall_tilt),
     }
     if method == "rk4":
@@ -671,6 +674,23 @@ def _torque_limit(value: object, n_u: int) -> np.ndarray | None:
             f"torque_limit must be a number or {n_u} numbers, each >= 0 [N m], got {value!r}"
         )
     return arr
+
+
+def limit_list(value: object, n_u: int) -> list[float] | None:
+    """Torque limits as one number per actuator [N m], for a result's ``settings``.
+
+    ``value`` is a number, one per actuator, or None; None (and a limit that is infinite for
+    every actuator, or not a number) gives None: no limit.
+    """
+    if value is None:
+        return None
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (n_u,))
+    except (TypeError, ValueError):
+        return None
+    if not np.any(np.isfinite(arr)):
+        return None
+    return [float(v) for v in arr]
 
 
 def _saturate(u: np.ndarray, limit: np.ndarray | None) -> np.ndarray:

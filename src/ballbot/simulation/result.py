@@ -65,7 +65,9 @@ class SimResult:
     inputs : ndarray, shape (N, n_u)
         Applied (saturated) actuator torques [N m].
     commanded_inputs : ndarray, shape (N, n_u)
-        Torques the controller asked for, before saturation [N m].
+        Torques the controller returned, before the simulation's torque limit [N m]. A
+        controller with a limit of its own (``settings["controller_torque_limit_Nm"]``)
+        has clipped them already: its unclipped demand is not here.
     references : ndarray, shape (N, 6)
         ``[x_ref, y_ref, vx_ref, vy_ref, psi_ref, psi_rate_ref]`` [m, m, m/s, m/s, rad, rad/s].
     signals : dict of str to ndarray, shape (N,)
