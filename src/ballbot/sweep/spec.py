@@ -119,14 +119,16 @@ def default_metrics(disturbances: bool) -> tuple[str, ...]:
     computes for any run (``t_end_s`` is a column of its own), the disturbance keys when the
     scenario has disturbances, and :data:`SWEEP_METRICS`."""
     always = _metric_names()[0]
-    return always + (DISTURBANCE_METRICS if disturbances else ()) + SWEEP_METRICS
+    # dict.fromkeys: a sweep metric that summary_metrics also computes (final_tilt_deg) once
+    return tuple(dict.fromkeys(always + (DISTURBANCE_METRICS if disturbances else ())
+                               + SWEEP_METRICS))
 
 
 def known_metrics() -> tuple[str, ...]:
     """Every metric name a spec may keep (sorted): the keys :func:`summary_metrics` documents
     (some exist only for runs with a sensor or actuator model, a moving reference, ...; a run
     without them records nan) and :data:`SWEEP_METRICS`."""
-    return tuple(sorted(_metric_names()[1])) + SWEEP_METRICS
+    return tuple(dict.fromkeys(tuple(sorted(_metric_names()[1])) + SWEEP_METRICS))
 
 
 # --------------------------------------------------------------------------- distributions

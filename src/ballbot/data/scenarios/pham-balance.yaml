@@ -20,5 +20,5 @@ paper_results:
   - quantity: "all states stabilised (final tilt)"
     value: null
     unit: deg
-    metric: peak_tilt_deg
+    metric: final_tilt_deg
     note: "Fig. 8 shows every state converging; the paper gives no number. Judged by status ok and the final tilt in the test suite"
