@@ -11,7 +11,7 @@ import pytest
 from ballbot import plotting
 from ballbot.controllers.base import ZeroController
 from ballbot.models.states import STATE, actuator_signals
-from ballbot.simulation import Step, simulate
+from ballbot.simulation import ForceImpulse, Hold, Step, simulate
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -59,11 +59,11 @@ def results():
     return ok, fell
 
 
-def test_plot_result_writes_four_pngs(results, tmp_path):
+def test_plot_result_writes_five_pngs(results, tmp_path):
     ok, fell = results
     for res, sub in ((ok, "ok"), (fell, "fell")):
         paths = plotting.plot_result(res, tmp_path / sub)
-        assert set(paths) == {"tilt", "position", "path", "torques"}
+        assert set(paths) == {"tilt", "position", "path", "torques", "yaw"}
         for key, path in paths.items():
             assert path == tmp_path / sub / f"{key}.png"
             assert _is_png(path), path
@@ -113,7 +113,8 @@ def test_plot_job_draws_what_plot_result_draws(results, tmp_path, processes):
         with PlotJob(processes) as job:
             paths = job.draw(folder)
         assert set(paths) == set(plotting.PLOT_NAMES)
-        here = plotting.plot_result(res, tmp_path / f"{sub}-here")
+        # the plot processes take the scenario's name for the titles from summary.json
+        here = plotting.plot_result(res, tmp_path / f"{sub}-here", scenario=sub)
         for name, path in paths.items():
             assert path == folder.resolve() / f"{name}.png"
             assert path.read_bytes() == here[name].read_bytes(), name
@@ -132,3 +133,71 @@ def test_plot_job_failure_and_close(tmp_path):
     assert not list(tmp_path.iterdir())
     with pytest.raises(ValueError, match="processes must be >= 1"):
         PlotJob(0)
+
+
+# --------------------------------------------------------------------------- issue 14
+# The figures are checked through their matplotlib objects (titles, artists, legend entries),
+# not their pixels.
+@pytest.fixture(scope="module")
+def kicked():
+    """The PD pendulum holding the origin, kicked at 0.3 s for 0.1 s."""
+    x0 = np.zeros(10)
+    x0[3] = math.radians(1.0)
+    kick = ForceImpulse(start=0.3, duration=0.1, force=(2.0, 0.0, 0.0), height=0.5)
+    return simulate(Pendulum(), PD(3, 0.01), x0=x0, t_final=1.0, torque_limit=5.0,
+                    reference=Hold(), disturbances=(kick,))
+
+
+@pytest.mark.parametrize("name", plotting.PLOT_NAMES)
+def test_every_plot_title_names_the_scenario(results, name):
+    # Old code: titles were "robot | plant | controller" only; plot_result took no name.
+    fig = plotting.result_figure(name, results[0], scenario="my-scenario")
+    assert fig.axes[0].get_title().startswith("my-scenario: toy | toy-pendulum | ")
+
+
+@pytest.mark.parametrize("name", ["tilt", "position", "torques", "yaw"])
+def test_time_plots_shade_the_disturbance(kicked, name):
+    # Old code: nothing marked the kick on any plot.
+    fig = plotting.result_figure(name, kicked)
+    for ax in fig.axes:
+        spans = [a for a in ax.patches if a.get_label() == "disturbance"]
+        assert len(spans) == 1, name
+        box = spans[0].get_bbox()  # the shaded rectangle; x in data coordinates
+        assert (box.x0, box.x1) == pytest.approx((0.3, 0.4), abs=1e-12)
+        assert "disturbance" in ax.get_legend_handles_labels()[1]
+    assert plotting.disturbance_intervals(kicked) == [pytest.approx((0.3, 0.4))]
+
+
+def _visible(line):
+    """A legend line draws something: a marker, or a line between two distinct points."""
+    if line.get_marker() not in (None, "", "None", " "):
+        return True
+    xy = np.column_stack([line.get_xdata(), line.get_ydata()])
+    return line.get_linestyle() not in ("None", "") and bool(np.any(xy != xy[0]))
+
+
+def test_every_path_legend_entry_has_a_visible_artist(kicked):
+    # Old code: a reference holding one point was a dashed line through that one point:
+    # nothing on the axes, but a "reference" legend entry.
+    fig = plotting.result_figure("path", kicked)
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    assert "reference (held point)" in labels
+    for handle, label in zip(handles, labels, strict=True):
+        assert _visible(handle), label
+
+
+def test_overlay_tilt_has_a_title(results, tmp_path):
+    # Old code: the step-vs-ramp figure of the demo (overlay_tilt) had no title at all.
+    ok, fell = results
+    fig = plotting.overlay_tilt_figure([ok, fell], ["controlled", "open loop"])
+    assert fig.axes[0].get_title().startswith("controlled vs open loop\ntoy | toy-pendulum")
+    fig = plotting.overlay_tilt_figure([ok, fell], ["a", "b"], title="step vs ramp")
+    assert fig.axes[0].get_title() == "step vs ramp"
+
+
+def test_yaw_plot_shows_yaw_and_its_reference(results):
+    # Old code: plot_result drew no yaw plot.
+    fig = plotting.result_figure("yaw", results[0])
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert labels[:2] == ["psi [deg]", "psi_ref [deg]"]
+    assert fig.axes[0].get_ylabel() == "yaw [deg]"

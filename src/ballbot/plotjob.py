@@ -1,6 +1,6 @@
 """Drawing a result's plots in helper processes, started before the simulation.
 
-Importing matplotlib and drawing the four PNGs of :func:`ballbot.plotting.plot_result` take about
+Importing matplotlib and drawing the PNGs of :func:`ballbot.plotting.plot_result` take about
 as long as loading a scenario and simulating it. ``ballbot simulate`` therefore starts the plot
 processes first: each imports matplotlib and draws a throw-away figure (fonts, caches) while the
 caller imports SciPy and simulates, then waits for the result folder's name on its standard
@@ -146,8 +146,8 @@ def _main() -> int:
     if not folder:  # the caller gave up before a result existed
         return 0
     k, n = (int(v) for v in sys.stdin.readline().split())
-    result, _ = read_result_dir(folder)
-    paths = plot_result(result, folder, PLOT_NAMES[k::n])
+    result, summary = read_result_dir(folder)
+    paths = plot_result(result, folder, PLOT_NAMES[k::n], scenario=summary.get("scenario"))
     print(json.dumps({name: str(path) for name, path in paths.items()}))
     return 0
 

@@ -96,11 +96,52 @@ def warm_up_figure() -> Figure:
     return fig
 
 
-def _title(result: SimResult) -> str:
+def _title(result: SimResult, scenario: str | None) -> str:
     title = f"{result.robot_name} | {result.plant_name} | {result.controller_name}"
+    if scenario:
+        title = f"{scenario}: {title}"
     if not result.ok:
         title += f"\n{result.status} at t = {result.t_end:.3g} s"
     return title
+
+
+def disturbance_intervals(result: SimResult) -> list[tuple[float, float]]:
+    """``(start, end)`` of each disturbance the run applied [s], sorted, duplicates once."""
+    spans = set()
+    for d in result.disturbances:
+        start, duration = d.get("start_s"), d.get("duration_s")
+        if isinstance(start, (int, float)) and not isinstance(start, bool):
+            width = float(duration) if isinstance(duration, (int, float)) else 0.0
+            spans.add((float(start), float(start) + max(width, 0.0)))
+    return sorted(spans)
+
+
+def mark_disturbances(ax: Axes, result: SimResult) -> None:
+    """Shade each disturbance's interval on a time axis, with a line at its start.
+
+    A kick of 50 ms is two pixels wide on a 20 s axis: the line at the start keeps it visible.
+    One legend entry, ``disturbance``, for all of them.
+    """
+    span = float(result.time[-1] - result.time[0]) or 1.0
+    for j, (start, end) in enumerate(disturbance_intervals(result)):
+        ax.axvspan(start, max(end, start + 2e-3 * span), color="tab:purple", alpha=0.2, lw=0,
+                   label="disturbance" if j == 0 else None)
+        ax.axvline(start, color="tab:purple", linewidth=0.8, alpha=0.7)
+
+
+def draw_reference_path(ax: Axes, reference: np.ndarray) -> None:
+    """The reference path on an x-y axes; a reference that holds one point is a marker.
+
+    A dashed line through one point draws nothing, and its legend entry would point at
+    nothing on the axes.
+    """
+    if np.all(reference == reference[0]):
+        ax.plot(reference[0, 0], reference[0, 1], marker="+", markersize=12,
+                markeredgewidth=1.5, linestyle="none", color="tab:orange",
+                label="reference (held point)")
+    else:
+        ax.plot(reference[:, 0], reference[:, 1], linestyle="--", color="tab:orange",
+                label="reference")
 
 
 def _mark_end(ax: Axes, result: SimResult) -> None:
@@ -110,13 +151,10 @@ def _mark_end(ax: Axes, result: SimResult) -> None:
                    label=f"{result.status}")
 
 
-def plot_tilt(result: SimResult, path: str | Path) -> Path:
+def tilt_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     """Body angles phi and theta and the tilt, in degrees, against time.
 
-    Returns
-    -------
-    Path
-        The PNG written.
+    ``scenario`` (the scenario's name) leads the title; disturbances are shaded.
     """
     fig, (ax,) = _new_figure()
     t = result.time
@@ -129,17 +167,18 @@ def plot_tilt(result: SimResult, path: str | Path) -> Path:
     if fall is not None and not result.ok and result.status == "fell":
         ax.axhline(math.degrees(fall), color="tab:red", linewidth=0.8, linestyle="-.",
                    label="fall limit [deg]")
+    mark_disturbances(ax, result)
     _mark_end(ax, result)
     _min_span(ax, _ANGLE_SPAN_DEG)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("angle [deg]")
-    ax.set_title(_title(result), fontsize=9)
+    ax.set_title(_title(result, scenario), fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return fig
 
 
-def plot_position(result: SimResult, path: str | Path) -> Path:
+def position_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     """Ball position x and y with their references against time [m]."""
     fig, axes = _new_figure(2)
     t = result.time
@@ -147,35 +186,36 @@ def plot_position(result: SimResult, path: str | Path) -> Path:
         ax.plot(t, result.state(name), label=f"{name} [m]")
         ax.plot(t, result.reference(f"{name}_ref"), linestyle="--", drawstyle="steps-post",
                 label=f"{name}_ref [m]")
+        mark_disturbances(ax, result)
         _mark_end(ax, result)
         _min_span(ax, _POSITION_SPAN_M)
         ax.set_ylabel(f"{name} [m]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    axes[0].set_title(_title(result), fontsize=9)
+    axes[0].set_title(_title(result, scenario), fontsize=9)
     axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+    return fig
 
 
-def plot_path(result: SimResult, path: str | Path) -> Path:
+def path_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     """Ball path in the x-y plane with the reference path, equal axes [m]."""
     fig, (ax,) = _new_figure()
     p, r = result.position(), result.reference_position()
-    ax.plot(r[:, 0], r[:, 1], linestyle="--", color="tab:orange", label="reference")
+    draw_reference_path(ax, r)
     ax.plot(p[:, 0], p[:, 1], color="tab:blue", label="ball")
     ax.plot(p[0, 0], p[0, 1], "o", color="tab:blue", label="start")
     ax.plot(p[-1, 0], p[-1, 1], "x", color="tab:red", label=f"end ({result.status})")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(_title(result), fontsize=9)
+    ax.set_title(_title(result, scenario), fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return fig
 
 
-def plot_torques(result: SimResult, path: str | Path) -> Path:
-    """Applied actuator torques against time [N m], with the commands where they saturate."""
+def torques_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
+    """Applied actuator torques against time [N m], with the commands where they differ."""
     fig, (ax,) = _new_figure()
     t = result.time
     for i, (name, unit) in enumerate(zip(result.input_names, result.input_units, strict=True)):
@@ -191,24 +231,82 @@ def plot_torques(result: SimResult, path: str | Path) -> Path:
             kw = {"label": "limit [N m]"} if j == 0 else {}
             ax.axhline(lim, color="0.4", linewidth=0.8, linestyle="-.", **kw)
             ax.axhline(-lim, color="0.4", linewidth=0.8, linestyle="-.")
+    mark_disturbances(ax, result)
     _mark_end(ax, result)
     _min_span(ax, _TORQUE_SPAN_NM)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("torque [N m]")
-    ax.set_title(_title(result), fontsize=9)
+    ax.set_title(_title(result, scenario), fontsize=9)
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    return _save(fig, path)
+    return fig
 
 
-PLOT_NAMES: tuple[str, ...] = ("tilt", "position", "path", "torques")
+def yaw_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
+    """Yaw angle psi and its reference psi_ref against time, in degrees."""
+    fig, (ax,) = _new_figure()
+    t = result.time
+    values, unit = _display(result.state("psi"), result.unit("psi"))
+    ax.plot(t, values, label=f"psi [{unit}]")
+    ref, ref_unit = _display(result.reference("psi_ref"), result.unit("psi_ref"))
+    ax.plot(t, ref, linestyle="--", drawstyle="steps-post", color="tab:orange",
+            label=f"psi_ref [{ref_unit}]")
+    mark_disturbances(ax, result)
+    _mark_end(ax, result)
+    _min_span(ax, _ANGLE_SPAN_DEG)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("yaw [deg]")
+    ax.set_title(_title(result, scenario), fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+FIGURES = {"tilt": tilt_figure, "position": position_figure, "path": path_figure,
+           "torques": torques_figure, "yaw": yaw_figure}
+"""The figure of each plot of :func:`plot_result`, by name."""
+
+PLOT_NAMES: tuple[str, ...] = tuple(FIGURES)
 """The plots of :func:`plot_result`, each written as ``<name>.png``."""
 
 
+def plot_tilt(result: SimResult, path: str | Path, *, scenario: str | None = None) -> Path:
+    """Write :func:`tilt_figure` as a PNG; returns the path written."""
+    return _save(tilt_figure(result, scenario=scenario), path)
+
+
+def plot_position(result: SimResult, path: str | Path, *, scenario: str | None = None) -> Path:
+    """Write :func:`position_figure` as a PNG; returns the path written."""
+    return _save(position_figure(result, scenario=scenario), path)
+
+
+def plot_path(result: SimResult, path: str | Path, *, scenario: str | None = None) -> Path:
+    """Write :func:`path_figure` as a PNG; returns the path written."""
+    return _save(path_figure(result, scenario=scenario), path)
+
+
+def plot_torques(result: SimResult, path: str | Path, *, scenario: str | None = None) -> Path:
+    """Write :func:`torques_figure` as a PNG; returns the path written."""
+    return _save(torques_figure(result, scenario=scenario), path)
+
+
+def plot_yaw(result: SimResult, path: str | Path, *, scenario: str | None = None) -> Path:
+    """Write :func:`yaw_figure` as a PNG; returns the path written."""
+    return _save(yaw_figure(result, scenario=scenario), path)
+
+
+def result_figure(name: str, result: SimResult, *, scenario: str | None = None) -> Figure:
+    """The figure of one of :data:`PLOT_NAMES` (what :func:`plot_result` saves as PNG)."""
+    if name not in FIGURES:
+        raise ValueError(f"unknown plots {[name]} (plots: {', '.join(PLOT_NAMES)})")
+    return FIGURES[name](result, scenario=scenario)
+
+
 def plot_result(result: SimResult, out_dir: str | Path,
-                names: Sequence[str] = PLOT_NAMES) -> dict[str, Path]:
-    """Write ``tilt.png``, ``position.png``, ``path.png`` and ``torques.png`` into ``out_dir``.
+                names: Sequence[str] = PLOT_NAMES, *,
+                scenario: str | None = None) -> dict[str, Path]:
+    """Write ``tilt.png``, ``position.png``, ``path.png``, ``torques.png`` and ``yaw.png``.
 
     Parameters
     ----------
@@ -216,19 +314,20 @@ def plot_result(result: SimResult, out_dir: str | Path,
     out_dir : str or Path
     names : sequence of str
         Which of :data:`PLOT_NAMES` to write (default: all).
+    scenario : str, optional
+        The scenario's name, at the head of every title.
 
     Returns
     -------
     dict of str to Path
-        ``{"tilt": ..., "position": ..., "path": ..., "torques": ...}``, the ones written.
+        ``{"tilt": ..., "position": ..., ...}``, the ones written.
     """
-    draw = {"tilt": plot_tilt, "position": plot_position, "path": plot_path,
-            "torques": plot_torques}
-    unknown = [n for n in names if n not in draw]
+    unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"unknown plots {unknown} (plots: {', '.join(PLOT_NAMES)})")
     out = Path(out_dir)
-    return {name: draw[name](result, out / f"{name}.png") for name in names}
+    return {name: _save(FIGURES[name](result, scenario=scenario), out / f"{name}.png")
+            for name in names}
 
 
 def _check_labels(results: Sequence[SimResult], labels: Sequence[str]) -> None:
@@ -239,11 +338,12 @@ def _check_labels(results: Sequence[SimResult], labels: Sequence[str]) -> None:
 
 
 def overlay_signal(
-    results: Sequence[SimResult], labels: Sequence[str], path: str | Path, name: str
+    results: Sequence[SimResult], labels: Sequence[str], path: str | Path, name: str, *,
+    title: str | None = None,
 ) -> Path:
     """One signal (any name of :meth:`SimResult.signal`) of several runs on one axes.
 
-    Angles are shown in degrees.
+    Angles are shown in degrees. ``title`` defaults to the signal and the labels.
     """
     _check_labels(results, labels)
     fig, (ax,) = _new_figure()
@@ -253,12 +353,14 @@ def overlay_signal(
         ax.plot(result.time, values, label=label)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"{name} [{unit or '-'}]")
+    ax.set_title(f"{name}: " + " vs ".join(labels) if title is None else title, fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
 
 
-def overlay_tilt(results: Sequence[SimResult], labels: Sequence[str], path: str | Path) -> Path:
+def overlay_tilt(results: Sequence[SimResult], labels: Sequence[str], path: str | Path, *,
+                 title: str | None = None) -> Path:
     """phi and theta of several runs (e.g. step against ramp reference), in degrees.
 
     Parameters
@@ -269,7 +371,17 @@ def overlay_tilt(results: Sequence[SimResult], labels: Sequence[str], path: str 
         One legend entry per run.
     path : str or Path
         PNG to write.
+    title : str, optional
+        Title; default: the labels joined by "vs", with the first run's robot, plant and
+        controller.
     """
+    _check_labels(results, labels)
+    return _save(overlay_tilt_figure(results, labels, title=title), path)
+
+
+def overlay_tilt_figure(results: Sequence[SimResult], labels: Sequence[str], *,
+                        title: str | None = None) -> Figure:
+    """The figure :func:`overlay_tilt` saves."""
     _check_labels(results, labels)
     fig, axes = _new_figure(2)
     for ax, name in zip(axes, ("phi", "theta"), strict=True):
@@ -282,5 +394,10 @@ def overlay_tilt(results: Sequence[SimResult], labels: Sequence[str], path: str 
         ax.set_ylabel(f"{name} [deg]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
+    if title is None:
+        first = results[0]
+        title = (" vs ".join(labels) + f"\n{first.robot_name} | {first.plant_name} | "
+                 f"{first.controller_name}")
+    axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+    return fig

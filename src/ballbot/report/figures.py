@@ -20,6 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ballbot.plotting import draw_reference_path, mark_disturbances
 from ballbot.simulation.result import SimResult
 
 DPI = 100
@@ -75,15 +76,6 @@ def _mark_end(ax: Axes, result: SimResult) -> None:
                    label=result.status)
 
 
-def _mark_disturbances(ax: Axes, result: SimResult) -> None:
-    spans = sorted({(float(d["start_s"]), float(d.get("duration_s") or 0.0))
-                    for d in result.disturbances
-                    if isinstance(d.get("start_s"), (int, float))})
-    for j, (start, duration) in enumerate(spans):
-        ax.axvspan(start, start + max(duration, 1e-3 * float(result.time[-1])), color="0.6",
-                   alpha=0.35, lw=0, label="disturbance" if j == 0 else None)
-
-
 def angles_figure(result: SimResult, names: Sequence[str] = ("phi", "theta"),
                   title: str = "") -> Figure:
     """Body angles [deg] against time [s], one panel each (Pham Fig. 8-9, Lotfiani)."""
@@ -97,7 +89,7 @@ def angles_figure(result: SimResult, names: Sequence[str] = ("phi", "theta"),
                     label="psi_ref")
         elif ref in result.names():
             ax.plot(t, np.degrees(result.signal(ref)), "--", label=ref)
-        _mark_disturbances(ax, result)
+        mark_disturbances(ax, result)
         _mark_end(ax, result)
         _min_span(ax, _ANGLE_SPAN_DEG)
         _finish(ax, f"{name} [deg]")
@@ -110,7 +102,7 @@ def path_figure(result: SimResult, title: str = "") -> Figure:
     """The ball's path on the floor, x-y [m], equal axes, with the reference path."""
     fig, (ax,) = _figure(1, height=4.4)
     p, r = result.position(), result.reference_position()
-    ax.plot(r[:, 0], r[:, 1], "--", color="tab:orange", label="reference")
+    draw_reference_path(ax, r)
     ext = np.nanmax(p, axis=0) - np.nanmin(p, axis=0)
     size = (f"{ext[0]:.3g} x {ext[1]:.3g} m" if np.max(ext) >= 1.0
             else f"{100 * ext[0]:.3g} x {100 * ext[1]:.3g} cm")
@@ -137,7 +129,7 @@ def position_figure(result: SimResult, title: str = "") -> Figure:
         ax.plot(t, result.state(name), label=name)
         ax.plot(t, result.reference(f"{name}_ref"), "--", drawstyle="steps-post",
                 label=f"{name}_ref")
-        _mark_disturbances(ax, result)
+        mark_disturbances(ax, result)
         _mark_end(ax, result)
         _min_span(ax, _POSITION_SPAN_M)
         _finish(ax, f"{name} [m]")
@@ -153,6 +145,7 @@ def velocity_figure(result: SimResult, title: str = "") -> Figure:
     for ax, name, ref in zip(axes, ("x_dot", "y_dot"), ("vx_ref", "vy_ref"), strict=True):
         ax.plot(t, result.state(name), label=name)
         ax.plot(t, result.reference(ref), "--", drawstyle="steps-post", label=ref)
+        mark_disturbances(ax, result)
         _mark_end(ax, result)
         _min_span(ax, _POSITION_SPAN_M)
         _finish(ax, f"{name} [m/s]")
@@ -178,6 +171,7 @@ def torque_figure(result: SimResult, title: str = "") -> Figure:
         for j, lim in enumerate(finite):
             ax.axhline(lim, color="0.4", lw=0.8, ls="-.", label="limit" if j == 0 else None)
             ax.axhline(-lim, color="0.4", lw=0.8, ls="-.")
+    mark_disturbances(ax, result)
     _mark_end(ax, result)
     _min_span(ax, _TORQUE_SPAN_NM)
     ax.set_xlabel("time [s]")
@@ -218,7 +212,7 @@ def estimate_figure(result: SimResult, pairs: Sequence[tuple[str, str]],
         ax.plot(t, scale * result.signal(sig), color="0.5", lw=0.8, label=f"{sig} (measured)")
         ax.plot(t, scale * result.state(state), color="tab:blue", lw=1.0,
                 label=f"{state} (true)")
-        _mark_disturbances(ax, result)
+        mark_disturbances(ax, result)
         _mark_end(ax, result)
         _min_span(ax, _ANGLE_SPAN_DEG if scale != 1.0 else _POSITION_SPAN_M)
         _finish(ax, f"{state} [{shown or '-'}]")
@@ -239,8 +233,7 @@ def odometry_figure(result: SimResult, measured: tuple[str, str] = ("x_meas", "y
     m = np.column_stack([result.signal(measured[0]), result.signal(measured[1])])
     ax.plot(m[:, 0], m[:, 1], color="0.5", lw=0.8, label="measured (encoder odometry)")
     ax.plot(p[:, 0], p[:, 1], color="tab:blue", lw=1.0, label="true")
-    r = result.reference_position()
-    ax.plot(r[:, 0], r[:, 1], "--", color="tab:orange", label="reference")
+    draw_reference_path(ax, result.reference_position())
     finite = m[np.all(np.isfinite(m), axis=1)]
     if finite.shape[0] >= 3:
         k = -2.0 * math.log(1.0 - 0.95)
@@ -274,6 +267,7 @@ def motor_figure(result: SimResult, title: str = "") -> Figure:
     for ax, (names, label) in zip(axes, panels, strict=True):
         for name in names:
             ax.step(t, result.signal(name), where="post", lw=0.9, label=name)
+        mark_disturbances(ax, result)
         _mark_end(ax, result)
         _finish(ax, label)
     axes[0].set_title(title, fontsize=9)
