@@ -211,15 +211,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.model:
             scenario = scenario.with_model(args.model)
         summary, _ = run_and_write(scenario, Path(args.out), plots=plots)
+    for warning in summary.get("warnings", []):
+        print(f"ballbot: warning: {warning}", file=sys.stderr)
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """Run the four Pham scenarios and write results, plots and a metrics table."""
-    from ballbot.runner import run_demo
+    from ballbot.runner import group_warnings, run_demo
 
     table = run_demo(Path(args.out), model=args.model)
+    for warning, names in group_warnings(table["rows"]).items():
+        print(f"ballbot: warning: {', '.join(names)}: {warning}", file=sys.stderr)
     if args.format == "json":
         _print_json(table)
     else:

@@ -15,7 +15,7 @@ from typing import Any
 
 from ballbot.params import RobotParams
 from ballbot.plotjob import PlotJob
-from ballbot.scenarios import Scenario, load_scenario, run_scenario
+from ballbot.scenarios import Scenario, effective_torque_limit, load_scenario, run_scenario
 
 DEMO_SCENARIOS = ("pham-balance", "pham-impulse", "pham-transfer-step", "pham-transfer-ramp")
 
@@ -35,8 +35,24 @@ def paper_comparison(scenario: Scenario, metrics: dict[str, Any]) -> list[dict[s
             ok = math.isfinite(ours) and abs(ours - pr.value) <= pr.tolerance * scale
             verdict = "reproduced" if ok else "not reproduced"
         rows.append({"quantity": pr.quantity, "paper": pr.value, "ours": ours, "unit": pr.unit,
-                     "verdict": verdict, "note": pr.note})
+                     "metric": pr.metric, "verdict": verdict, "note": pr.note})
     return rows
+
+
+def scenario_warnings(scenario: Scenario) -> list[str]:
+    """What a run of the scenario does that its files may not make obvious, one line each.
+
+    Today: no torque limit at all (a robot file without a ``motor`` torque limit, a scenario
+    without ``simulation.torque_limit`` and no motor-driver model, whose voltage and current
+    limits would bound the torque), so the wheels get whatever torque the controller asks for.
+    """
+    out = []
+    if effective_torque_limit(scenario) is None and scenario.actuators is None:
+        out.append(f"robot '{scenario.robot.name}' has no motor torque limit and the scenario "
+                   "sets no simulation.torque_limit: the wheel torques are unlimited (give "
+                   "motor.torque_limit in the robot file or simulation.torque_limit in the "
+                   "scenario)")
+    return out
 
 
 def run_and_write(
@@ -59,7 +75,9 @@ def run_and_write(
     Returns
     -------
     summary : dict
-        The content of summary.json.
+        The content of summary.json; besides :func:`ballbot.resultfiles.summary_dict`'s keys
+        ``torque_limit_Nm`` (the limit in force, null for none) and ``warnings``
+        (:func:`scenario_warnings`, for the caller to show).
     result : SimResult
         The simulation result.
     """
@@ -75,6 +93,8 @@ def run_and_write(
         "controller_kind": scenario.controller,
         "sample_time_s": scenario.sample_time,
         "paper_comparison": paper_comparison(scenario, metrics),
+        "torque_limit_Nm": effective_torque_limit(scenario),
+        "warnings": scenario_warnings(scenario),
     }
     write_result(result, out_dir, scenario_name=scenario.name, extra_summary=extra)
     if isinstance(plots, PlotJob):
@@ -82,7 +102,7 @@ def run_and_write(
     elif plots:
         from ballbot.plotting import plot_result
 
-        plot_result(result, out_dir)
+        plot_result(result, out_dir, scenario=scenario.name)
     return json.loads((out_dir / "summary.json").read_text()), result
 
 
@@ -114,7 +134,18 @@ def _row(summary: dict[str, Any]) -> dict[str, Any]:
         "settling_time_tilt_s": val("settling_time_tilt_s"),
         "final_position_error_m": val("final_position_error_m"),
         "max_motor_torque_Nm": val("max_motor_torque_Nm"),
+        "saturation_fraction": val("saturation_fraction"),
+        "warnings": list(summary.get("warnings") or []),
     }
+
+
+def group_warnings(rows: list[dict[str, Any]]) -> dict[str, list[str]]:
+    """The demo rows' warnings, each once, with the scenarios that gave it."""
+    out: dict[str, list[str]] = {}
+    for row in rows:
+        for warning in row.get("warnings") or []:
+            out.setdefault(warning, []).append(row["scenario"])
+    return out
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
@@ -123,7 +154,8 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             ("peak_tilt_deg", "peak tilt [deg]", "{:.3f}"),
             ("settling_time_tilt_s", "tilt 2 % settling [s]", "{:.2f}"),
             ("final_position_error_m", "final position error [m]", "{:.4f}"),
-            ("max_motor_torque_Nm", "max motor torque [N m]", "{:.2f}")]
+            ("max_motor_torque_Nm", "max motor torque [N m]", "{:.2f}"),
+            ("saturation_fraction", "time at torque limit", "{:.0%}")]
     lines = ["| " + " | ".join(c[1] for c in cols) + " |",
              "|" + "|".join("---" for _ in cols) + "|"]
     for r in rows:
@@ -160,7 +192,9 @@ def run_demo(out_dir: Path, *, model: str = "planar",
     if "pham-transfer-step" in results and "pham-transfer-ramp" in results:
         overlay_tilt([results["pham-transfer-step"], results["pham-transfer-ramp"]],
                      ["step reference", "ramp reference (0.01 m/s)"],
-                     out_dir / "transfer-step-vs-ramp.png")
+                     out_dir / "transfer-step-vs-ramp.png",
+                     title=f"pham-transfer-step vs pham-transfer-ramp ({model} plant)\n"
+                           "body angles, step against ramp reference (Pham Fig. 10)")
     return {"model": model, "rows": rows, "paper_comparison": comparisons}
 
 
@@ -171,6 +205,12 @@ def _demo_markdown(table: dict[str, Any]) -> str:
         for r in rows:
             ours = "n/a" if r["ours"] is None else f"{r['ours']:.4g}"
             paper = "-" if r["paper"] is None else f"{r['paper']:g}"
+            # the metric's name says which number "ours" is (peak or final, true or measured)
+            metric = f" (`{r['metric']}`)" if r.get("metric") else ""
             lines.append(f"- **{name}**: {r['quantity']}: paper {paper} {r['unit']}, ours {ours} "
-                         f"{r['unit']} ({r['verdict']}). {r['note']}")
+                         f"{r['unit']}{metric} ({r['verdict']}). {r['note']}")
+    warned = group_warnings(table["rows"])
+    if warned:
+        lines += ["", "## Warnings", ""] + [f"- **{', '.join(names)}**: {w}"
+                                            for w, names in warned.items()]
     return "\n".join(lines) + "\n"
