@@ -36,7 +36,7 @@ a [site](https://example.org).
 
 * item one
   continued
-- item two
+* item two
 """
     html = markdown_to_html(md, shift=1)
     assert "<h2>Title</h2>" in html
@@ -44,7 +44,41 @@ a [site](https://example.org).
     assert "<em>italic</em>" in html and "2 * pi * r" in html
     assert "a doc and" in html and '<a href="https://example.org">site</a>' in html
     assert "<td>1 &lt; 2</td>" in html and "<td><strong>x</strong></td>" in html
-    assert "<li>item one continued</li><li>item two</li>" in html
+    assert "<ul>\n<li>item one\ncontinued</li>\n<li>item two</li>\n</ul>" in html
+
+
+def test_markdown_fenced_code_ordered_lists_and_raw_html():
+    # Old code (a hand-written converter): a fenced block became a paragraph with its "#"
+    # lines as headings, "1." lines a paragraph, and the tag <b> went through as markup.
+    md = """Steps:
+
+1. install
+2. run `ballbot demo`
+3. read **summary.md**
+
+```bash
+# a comment, not a heading
+ballbot simulate pham-balance --out out   # *not* emphasis
+```
+
+<b>raw</b> and [a relative link](docs/x.md)
+"""
+    html = markdown_to_html(md, shift=2)
+    assert ("<ol>\n<li>install</li>\n<li>run <code>ballbot demo</code></li>\n"
+            "<li>read <strong>summary.md</strong></li>\n</ol>") in html
+    assert ('<pre><code class="language-bash"># a comment, not a heading\n'
+            "ballbot simulate pham-balance --out out   # *not* emphasis\n</code></pre>") in html
+    assert "<h" not in html  # no heading made of the code's "#" line
+    assert "&lt;b&gt;raw&lt;/b&gt; and a relative link" in html
+
+
+def test_markdown_copy_shifts_headings_but_not_code():
+    from ballbot.report.html import MarkdownText
+
+    text = "# One\n\nSetext\n------\n\n```\n# code\n```\n"
+    md = to_markdown([MarkdownText(text, shift=1)])
+    # Old code shifted every line that looked like a heading, the fenced "# code" too.
+    assert md == "## One\n\n### Setext\n\n```\n# code\n```\n"
 
 
 @needs_doc
@@ -147,13 +181,14 @@ def test_reproduce_one_short_scenario(tmp_path):
     assert len(images) >= 3
     assert all(base64.b64decode(i).startswith(b"\x89PNG") for i in images)
     # The comparison table: the paper's numbers beside ours, with verdicts and explanations.
-    assert "<th>quantity</th><th>paper</th><th>ours</th><th>unit</th><th>verdict</th>" in html
+    assert ("<th>quantity</th><th>paper</th><th>ours</th><th>unit</th><th>our metric</th>"
+            "<th>verdict</th>") in html
     assert "peak roll after the y-z impulse" in html and "Fig. 9(a)" in html
     assert "shortened from 30 s to 0.6 s" in html
     # The model tables of docs/validation.md, as HTML tables.
     assert "Model tables" in html and "g_r3(0)" in html and "<td>0.16443</td>" in html
     md = rep.md_path.read_text(encoding="utf-8")
-    assert "| quantity | paper | ours | unit | verdict | explanation |" in md
+    assert "| quantity | paper | ours | unit | our metric | verdict | explanation |" in md
     links = re.findall(r"\]\(([^)\s]+\.png)\)", md)
     assert links and all((tmp_path / p).is_file() for p in links)
     data = json.loads(rep.json_path.read_text())
@@ -214,3 +249,61 @@ def test_parallel_jobs_keep_the_papers_order(tmp_path):
     assert [r.name for r in rep.runs] == ["pham-balance", "pham-impulse"]
     assert all(r.status == "ok" for r in rep.runs)
     assert "with 2 worker processes" in rep.html_path.read_text(encoding="utf-8")
+
+
+@needs_doc
+def test_validation_verdicts_agree_with_the_scenario_files():
+    """A row of docs/validation.md about a scenario claims no verdict its file cannot give.
+
+    The report shows both: the scenario's table (verdicts from its file: "reproduced" / "not
+    reproduced" only for a paper number with a tolerance, else "reported") and the embedded
+    doc. Old docs: pham-exp-line's final error was "reported" in one and "not reproduced" in
+    the other (with a third number, 2.8 mm); six more rows did the same.
+    """
+    from ballbot.scenarios import load_scenario
+
+    _, sections = validation_sections(VALIDATION.read_text(encoding="utf-8"))
+    checked = 0
+    for sec in sections:
+        if not sec.paper:
+            continue
+        scenarios = {n: load_scenario(n) for n in paper_scenarios(sec.paper)}
+        for line in sec.text.splitlines():
+            if not line.startswith("|") or set(line) <= set("|-: "):
+                continue
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if cells[-1] in ("verdict", "verdicts"):
+                continue
+            about = {n for n in scenarios
+                     if re.search(rf"(?<![\w-]){re.escape(n)}(?![\w-])", cells[0])}
+            for number in re.findall(r"Figs?\.\s*(\d+)", " ".join(cells[:2])):
+                about |= {n for n, s in scenarios.items()
+                          if re.search(rf"Figs?\.\s*{number}\b", s.source or "")}
+            if not about:
+                continue  # a model table or a claim across scenarios
+            checked += 1
+            verdict = re.sub(r"[*_]", "", cells[-1]).strip().lower()
+            can_judge = any(pr.value is not None and pr.tolerance > 0
+                            for n in about for pr in scenarios[n].paper_results)
+            if verdict.startswith(("reproduced", "not reproduced")):
+                assert can_judge, (sorted(about), cells[-1][:80])
+    assert checked >= 12  # the rows about pham, zhou and lotfiani scenarios were found
+
+
+def test_key_metrics_say_which_number_they_are():
+    # Old code: "final position error 0.003293 m" (the true position) beside a comparison row
+    # "final position error ... 0.00302" (the odometry) with nothing to tell them apart.
+    from ballbot.report.reproduce import _comparison_table, _key_metrics
+
+    summary = {"metrics": {"final_position_error_m": {"value": 0.003293, "unit": "m"},
+                           "final_position_error_measured_m": {"value": 0.00302, "unit": "m"},
+                           "saturation_fraction": {"value": 0.25, "unit": "-"}}}
+    text = _key_metrics(summary)
+    assert "final position error (true position) 0.003293 m" in text
+    assert "final position error (encoder odometry) 0.00302 m" in text
+    assert "time at the torque limit 25 %" in text
+    table = _comparison_table([{"quantity": "final position error", "paper": 0.2,
+                                "ours": 0.00302, "unit": "m", "verdict": "reported",
+                                "metric": "final_position_error_measured_m", "note": ""}])
+    assert table.rows[0][4] == "`final_position_error_measured_m`"
+    assert table.headers[table.verdict_column] == "verdict"

@@ -6,18 +6,22 @@ list, so the two copies always say the same. The HTML page has its style sheet i
 figure as a base64 PNG ``data:`` URI: it loads nothing from anywhere. The Markdown copy links the
 figures' PNG files by relative path.
 
-:func:`markdown_to_html` converts the subset of Markdown the project's docs use (ATX headings,
-paragraphs, pipe tables, ``-``/``*`` lists, ``code``, ``**bold**``, ``*italic*``, links) so
-that ``docs/validation.md`` can be embedded without a Markdown library.
+Markdown (the inline Markdown of the blocks, and ``docs/validation.md`` embedded with
+:class:`MarkdownText`) is rendered by markdown-it-py: CommonMark (paragraphs, headings, ordered
+and unordered lists, fenced and indented code, emphasis, links, ...) plus GitHub's pipe tables,
+with raw HTML in the text escaped rather than passed through.
 """
 
 from __future__ import annotations
 
 import base64
+import functools
 import html
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+
+from markdown_it import MarkdownIt
+from markdown_it.token import Token
 
 
 # --------------------------------------------------------------------------- blocks
@@ -75,54 +79,51 @@ Block = Heading | Paragraph | Table | Figures | MarkdownText
 
 
 # --------------------------------------------------------------------------- markdown
-_CODE = re.compile(r"`([^`]+)`")
-_BOLD = re.compile(r"\*\*(?=\S)(.+?)(?<=\S)\*\*")
-_ITALIC = re.compile(r"(?<![\w*])\*(?=\S)([^*]+?)(?<=\S)\*(?![\w*])")
-_LINK = re.compile(r"\[([^\]]+)\]\(([^)\s]+)\)")
-_HEADING = re.compile(r"^(#{1,6})\s+(.*?)\s*#*\s*$")
-_BULLET = re.compile(r"^\s*[-*]\s+(.*)$")
-_RULE = re.compile(r"^\s*\|?\s*:?-{3,}:?\s*(\|\s*:?-{3,}:?\s*)*\|?\s*$")
+@functools.cache
+def _parser() -> MarkdownIt:
+    """CommonMark with pipe tables; raw HTML in the Markdown is shown as text, not markup."""
+    return MarkdownIt("commonmark", {"html": False}).enable("table")
+
+
+def _render(tokens: list[Token], *, relative_links: bool, shift: int = 0) -> str:
+    """HTML of parsed tokens: headings shifted down by ``shift`` levels (capped at 6), and,
+    with ``relative_links=False``, links to anything but ``http(s)`` addresses as their text."""
+    for tok in tokens:
+        if shift and tok.type in ("heading_open", "heading_close"):
+            tok.tag = f"h{min(6, int(tok.tag[1:]) + shift)}"
+        if not relative_links and tok.children:
+            tok.children = _drop_relative_links(tok.children)
+    md = _parser()
+    return md.renderer.render(tokens, md.options, {})
+
+
+def _drop_relative_links(children: list[Token]) -> list[Token]:
+    """Inline tokens without the link markup of relative links (their text stays)."""
+    out: list[Token] = []
+    dropped: list[bool] = []  # per open link: was it dropped (links do not nest, images may)
+    for tok in children:
+        if tok.type == "link_open":
+            href = str(tok.attrGet("href") or "")
+            dropped.append(not href.startswith(("http://", "https://")))
+            if dropped[-1]:
+                continue
+        elif tok.type == "link_close" and dropped and dropped.pop():
+            continue
+        out.append(tok)
+    return out
 
 
 def inline(text: str, *, relative_links: bool = True) -> str:
-    """HTML of one line of inline Markdown (escaped; code spans are kept literal).
+    """HTML of inline Markdown (code spans, emphasis, links; special characters escaped).
 
     With ``relative_links=False`` only links to ``http(s)`` addresses stay links and relative
     ones (e.g. other docs of the repository, which a report does not carry) become their text.
     """
-    parts = _CODE.split(text)
-    out = []
-    for i, part in enumerate(parts):
-        if i % 2:
-            out.append(f"<code>{html.escape(part)}</code>")
-            continue
-        s = html.escape(part, quote=False)
-        s = _LINK.sub(lambda m: _link(m, relative_links), s)
-        s = _BOLD.sub(r"<strong>\1</strong>", s)
-        s = _ITALIC.sub(r"<em>\1</em>", s)
-        out.append(s)
-    return "".join(out)
-
-
-def _link(m: re.Match[str], relative: bool) -> str:
-    text, href = m.group(1), m.group(2)
-    if relative or href.startswith(("http://", "https://")):
-        return f'<a href="{html.escape(href)}">{text}</a>'
-    return text
-
-
-def _split_row(line: str) -> list[str]:
-    s = line.strip()
-    if s.startswith("|"):
-        s = s[1:]
-    if s.endswith("|") and not s.endswith("\\|"):
-        s = s[:-1]
-    cells = re.split(r"(?<!\\)\|", s)
-    return [c.strip().replace("\\|", "|") for c in cells]
+    return _render(_parser().parseInline(text), relative_links=relative_links).strip()
 
 
 def markdown_to_html(text: str, shift: int = 0) -> str:
-    """HTML of a Markdown document (the subset described in the module docstring).
+    """HTML of a Markdown document (CommonMark and pipe tables, see the module docstring).
 
     Parameters
     ----------
@@ -130,64 +131,10 @@ def markdown_to_html(text: str, shift: int = 0) -> str:
         Markdown.
     shift : int
         Added to every heading level (capped at 6).
+
+    Relative links become their text (the report does not carry the files they point to).
     """
-    def inl(s: str) -> str:
-        return inline(s, relative_links=False)
-
-    lines = text.splitlines()
-    out: list[str] = []
-    para: list[str] = []
-    items: list[str] = []
-
-    def flush() -> None:
-        if para:
-            out.append("<p>" + inl(" ".join(s.strip() for s in para)) + "</p>")
-            para.clear()
-        if items:
-            out.append("<ul>" + "".join(f"<li>{inl(s)}</li>" for s in items) + "</ul>")
-            items.clear()
-
-    i = 0
-    while i < len(lines):
-        line = lines[i]
-        if not line.strip():
-            flush()
-            i += 1
-            continue
-        m = _HEADING.match(line)
-        if m:
-            flush()
-            level = min(6, len(m.group(1)) + shift)
-            out.append(f"<h{level}>{inl(m.group(2))}</h{level}>")
-            i += 1
-            continue
-        if line.lstrip().startswith("|") and i + 1 < len(lines) and _RULE.match(lines[i + 1]):
-            flush()
-            header = _split_row(line)
-            i += 2
-            body = []
-            while i < len(lines) and lines[i].lstrip().startswith("|"):
-                body.append(_split_row(lines[i]))
-                i += 1
-            out.append(_table_html(header, body, relative_links=False))
-            continue
-        m = _BULLET.match(line)
-        if m and not line.lstrip().startswith("**"):
-            if para:
-                flush()
-            items.append(m.group(1))
-            i += 1
-            continue
-        if items and line.startswith((" ", "\t")):
-            items[-1] += " " + line.strip()  # continuation of a list item
-            i += 1
-            continue
-        if items:
-            flush()
-        para.append(line)
-        i += 1
-    flush()
-    return "\n".join(out)
+    return _render(_parser().parse(text), relative_links=False, shift=shift).strip()
 
 
 def _table_html(header: Sequence[str], rows: Sequence[Sequence[str]],
@@ -221,16 +168,21 @@ def _md_cell(text: str) -> str:
 
 
 def _shift_headings(text: str, shift: int) -> str:
+    """Markdown with its headings ``shift`` levels down, as ATX headings (``###``).
+
+    The headings are found by the parser, so a ``#`` line inside fenced code stays as it is.
+    """
     if shift == 0:
         return text
-    out = []
-    for line in text.splitlines():
-        m = _HEADING.match(line)
-        if m:
-            level = min(6, len(m.group(1)) + shift)
-            line = "#" * level + " " + m.group(2)
-        out.append(line)
-    return "\n".join(out)
+    lines: list[str | None] = list(text.splitlines())
+    tokens = _parser().parse(text)
+    for tok, content in zip(tokens, tokens[1:], strict=False):
+        if tok.type == "heading_open" and tok.map is not None:
+            level = min(6, int(tok.tag[1:]) + shift)
+            first, end = tok.map
+            # an underlined (setext) heading spans two lines: both become the one ATX line
+            lines[first:end] = ["#" * level + " " + content.content] + [None] * (end - first - 1)
+    return "\n".join(line for line in lines if line is not None)
 
 
 # --------------------------------------------------------------------------- rendering
