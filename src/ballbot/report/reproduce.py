@@ -566,24 +566,34 @@ def _comparison_table(rows: list[dict[str, Any]]) -> Table:
     body = []
     for r in rows:
         paper = "-" if r.get("paper") is None else f"{r['paper']:g}"
+        metric = f"`{r['metric']}`" if r.get("metric") else "-"
         body.append((str(r.get("quantity", "")), paper, _fmt(r.get("ours")),
-                     str(r.get("unit", "") or "-"), str(r.get("verdict", "")),
+                     str(r.get("unit", "") or "-"), metric, str(r.get("verdict", "")),
                      str(r.get("note", "") or "-")))
-    return Table(("quantity", "paper", "ours", "unit", "verdict", "explanation"),
-                 tuple(body), verdict_column=4)
+    # the metric column says which of our numbers "ours" is (true or measured, peak or final)
+    return Table(("quantity", "paper", "ours", "unit", "our metric", "verdict", "explanation"),
+                 tuple(body), verdict_column=5)
 
 
 def _key_metrics(summary: dict[str, Any]) -> str:
     m = summary.get("metrics", {})
     parts = []
+    # Each label says which number it is: the true position's error and the odometry's
+    # (what a robot logs, and what the papers' experiments report) differ.
     for key, label in (("peak_tilt_deg", "peak tilt"), ("settling_time_tilt_s",
                                                           "tilt 2 % settling"),
-                       ("final_position_error_m", "final position error"),
+                       ("final_position_error_m", "final position error (true position)"),
+                       ("final_position_error_measured_m",
+                        "final position error (encoder odometry)"),
                        ("peak_tracking_error_m", "peak tracking error"),
-                       ("max_motor_torque_Nm", "max motor torque")):
+                       ("max_motor_torque_Nm", "max motor torque"),
+                       ("saturation_fraction", "time at the torque limit")):
         entry = m.get(key)
         if entry and entry.get("value") is not None:
-            parts.append(f"{label} {_fmt(entry['value'])} {entry.get('unit', '')}".rstrip())
+            value, unit = entry["value"], entry.get("unit", "")
+            if unit == "-":  # a fraction: shown in percent
+                value, unit = 100.0 * value, "%"
+            parts.append(f"{label} {_fmt(value)} {unit}".rstrip())
     return "; ".join(parts)
 
 
@@ -644,6 +654,11 @@ def _scenario_blocks(run: ScenarioRun) -> list[Block]:
     else:
         blocks.append(Paragraph("The scenario file lists no number of the paper to compare."))
     return blocks
+
+
+_DOC_NOTE = ("From `docs/validation.md`, written by hand from full runs; the numbers of this "
+             "run are the ones in the scenario tables above, with the verdicts the scenario "
+             "files define.")
 
 
 def _version() -> str:
@@ -723,7 +738,7 @@ def build_blocks(report: ReproduceReport, doc_text: str | None, settings: dict[s
         own = [s for s in sections if s.paper == key]
         if own:
             blocks.append(Heading(f"Model tables: {p.title.split(':')[0]}", 3))
-            blocks.append(Paragraph("From `docs/validation.md`.", "meta"))
+            blocks.append(Paragraph(_DOC_NOTE, "meta"))
             for s in own:
                 blocks.append(MarkdownText(s.text, shift=2))
     if doc_text is None:
