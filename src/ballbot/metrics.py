@@ -21,6 +21,14 @@ Row i's torques (and, with an actuator model, voltages) are held on ``[t_i, t_{i
 (zero-order hold), so integrals of held quantities are left Riemann sums, exact for the held
 signal; integrals that involve a state (wheel speed, current) use the trapezoidal rule.
 
+Torque limits and saturation
+----------------------------
+A result records the simulation's torque limit (``settings["torque_limit_Nm"]``) and the
+controller's own (``settings["controller_torque_limit_Nm"]``: the built-in controllers clip
+their output before the loop sees it). :func:`saturation_fraction` counts the time during
+which a torque sits at the smaller of the two (or an actuator model reports a limit); the
+controller's output alone cannot show it, since a controller that clips returns the limit.
+
 Real-robot signals
 ------------------
 Runs with a sensor or actuator model (:func:`ballbot.simulation.simulate` with ``sensors`` /
