@@ -151,6 +151,23 @@ def _mark_end(ax: Axes, result: SimResult) -> None:
                    label=f"{result.status}")
 
 
+def _finish_time_plot(ax: Axes, result: SimResult, span: float, ylabel: str,
+                      title: str | None = None, *, xlabel: bool = True) -> None:
+    """What every axes against time has: disturbances, the early end, a y range of at least
+    ``span``, labels (``xlabel=False``: an upper panel of shared x), grid and legend."""
+    mark_disturbances(ax, result)
+    _mark_end(ax, result)
+    _min_span(ax, span)
+    if xlabel:
+        ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    if title is not None:
+        ax.set_title(title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+
+
 def tilt_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     """Body angles phi and theta and the tilt, in degrees, against time.
 
@@ -167,14 +184,7 @@ def tilt_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     if fall is not None and not result.ok and result.status == "fell":
         ax.axhline(math.degrees(fall), color="tab:red", linewidth=0.8, linestyle="-.",
                    label="fall limit [deg]")
-    mark_disturbances(ax, result)
-    _mark_end(ax, result)
-    _min_span(ax, _ANGLE_SPAN_DEG)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("angle [deg]")
-    ax.set_title(_title(result, scenario), fontsize=9)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    _finish_time_plot(ax, result, _ANGLE_SPAN_DEG, "angle [deg]", _title(result, scenario))
     return fig
 
 
@@ -186,14 +196,8 @@ def position_figure(result: SimResult, *, scenario: str | None = None) -> Figure
         ax.plot(t, result.state(name), label=f"{name} [m]")
         ax.plot(t, result.reference(f"{name}_ref"), linestyle="--", drawstyle="steps-post",
                 label=f"{name}_ref [m]")
-        mark_disturbances(ax, result)
-        _mark_end(ax, result)
-        _min_span(ax, _POSITION_SPAN_M)
-        ax.set_ylabel(f"{name} [m]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
+        _finish_time_plot(ax, result, _POSITION_SPAN_M, f"{name} [m]", xlabel=ax is axes[-1])
     axes[0].set_title(_title(result, scenario), fontsize=9)
-    axes[-1].set_xlabel("time [s]")
     return fig
 
 
@@ -231,15 +235,7 @@ def torques_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
             kw = {"label": "limit [N m]"} if j == 0 else {}
             ax.axhline(lim, color="0.4", linewidth=0.8, linestyle="-.", **kw)
             ax.axhline(-lim, color="0.4", linewidth=0.8, linestyle="-.")
-    mark_disturbances(ax, result)
-    _mark_end(ax, result)
-    _min_span(ax, _TORQUE_SPAN_NM)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("torque [N m]")
-    ax.set_title(_title(result, scenario), fontsize=9)
-    ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
+    _finish_time_plot(ax, result, _TORQUE_SPAN_NM, "torque [N m]", _title(result, scenario))
     return fig
 
 
@@ -252,14 +248,7 @@ def yaw_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     ref, ref_unit = _display(result.reference("psi_ref"), result.unit("psi_ref"))
     ax.plot(t, ref, linestyle="--", drawstyle="steps-post", color="tab:orange",
             label=f"psi_ref [{ref_unit}]")
-    mark_disturbances(ax, result)
-    _mark_end(ax, result)
-    _min_span(ax, _ANGLE_SPAN_DEG)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("yaw [deg]")
-    ax.set_title(_title(result, scenario), fontsize=9)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    _finish_time_plot(ax, result, _ANGLE_SPAN_DEG, "yaw [deg]", _title(result, scenario))
     return fig
 
 
