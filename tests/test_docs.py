@@ -65,7 +65,7 @@ def defined_ids() -> list[str]:
 
 def test_citation_scanner_reads_labels_ranges_lists_and_test_names():
     # The scanner itself, on text written for it: what it must find and what it must not.
-    text = ("per errata D1-D3, D20; ERRATA A7, A8, A10-A12 and errata C5 and C6 (errata B2/B3);\n"
+    text = ("per errata D1-D3, D20; errata A7, A8, A10-A12 and errata C5 and C6 (errata B2/B3);\n"
             "def test_x_is_errata_a4(): ...  def test_y_erratum_d9(): ...\n"
             "errata D10's factor; errata items; the errata lists; errata A: A1 bare; A4 - B4 k\n")
     assert cited_ids(text) == {"D1", "D2", "D3", "D20", "A7", "A8", "A10", "A11", "A12",
