@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 from ballbot import metrics
-from ballbot.controllers.registry import build_controller
+from ballbot.controllers.registry import make_controller
+from ballbot.models.factory import make_plant
 from ballbot.robotfile import load_robot
-from ballbot.scenarios import build_plant, load_scenario, run_scenario
+from ballbot.scenarios import load_scenario, run_scenario
 from ballbot.simulation import simulate
 from ballbot.simulation.result import SimResult
 
@@ -104,8 +105,8 @@ def test_compiled_and_reference_loops_give_the_same_fraction(loop_limit):
     from ballbot.fastsim import simulate_fast
 
     robot = load_robot("pham-ball-segway")
-    plant = build_plant(robot, "3d")
-    ctrl = build_controller("pham-double-loop", robot, dt=0.015, torque_limit=0.3)
+    plant = make_plant(robot, "3d")
+    ctrl = make_controller(robot, "pham-double-loop", dt=0.015, torque_limit=0.3)
     x0 = np.zeros(10)
     x0[2:4] = math.radians(2.0)
     kw = dict(x0=x0, t_final=0.6, torque_limit=loop_limit)
