@@ -706,61 +706,153 @@ def simulate_batch(
     )
 
 
+# --------------------------------------------------------------------------- scenarios
+class NotCompiled(BallbotInputError):
+    """The compiled loop cannot run a scenario; the message says why, in one line."""
+
+
+@dataclass(frozen=True, eq=False)
+class FastPlan:
+    """How the compiled loop runs one scenario (see :func:`fast_plan`).
+
+    Attributes
+    ----------
+    plant : Ballbot3D
+        The plant of the scenario's robot.
+    controller : LinearController or LotfianiForm
+        The compiled form of the controller designed for the design scenario.
+    key : tuple
+        What the scenarios of one batch share: model structure, sample period, duration,
+        reference, fall limit, torque limit, integrator and controller sizes (or, for
+        Lotfiani's controllers, the internal model's structure).
+    """
+
+    plant: Any
+    controller: LinearController | LotfianiForm
+    key: tuple[Any, ...]
+
+    @property
+    def integrator(self) -> str:
+        """The scenario's integrator (``rk4`` or ``rk45``)."""
+        return str(self.key[6])
+
+    def kernel_ready(self) -> bool:
+        """Whether the compiled loop of this plan is compiled already (in this process or in
+        numba's disk cache); False: the first run compiles it (tens of seconds)."""
+        from ballbot.fastsim.compiled import kernel_compiled
+
+        nominal = (self.controller.nominal_options if isinstance(self.controller, LotfianiForm)
+                   else None)
+        return kernel_compiled(self.plant.options, self.integrator, nominal=nominal)
+
+
+def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
+    """The compiled loop's plan for a scenario, or :class:`NotCompiled` saying why there is none.
+
+    The one decision of which runs the compiled loop does: the sweep backend
+    (:func:`sweep_backend`) and ``ballbot simulate`` (:mod:`ballbot.backends`) both ask it.
+    It runs scenarios on the 3D model whose controller has a linear form or is Lotfiani's CTM
+    or SMC, whose integrator is ``rk4`` or ``rk45`` and which have no actuator model (sensor
+    models and delays are in the compiled loop).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The plant side.
+    design : Scenario, optional
+        The scenario whose robot the controller is designed for (default: ``scenario``).
+
+    Raises
+    ------
+    NotCompiled
+        If the compiled loop cannot run it.
+    BallbotInputError
+        If the controller design itself fails (it would fail in the Python loop too).
+    """
+    from ballbot.scenarios import build_controller, build_plant, effective_torque_limit
+
+    design = scenario if design is None else design
+    if scenario.model != "3d":
+        raise NotCompiled(f"the compiled loop simulates the 3d model, not the {scenario.model} "
+                          "one")
+    if scenario.integrator not in INTEGRATORS:
+        raise NotCompiled(f"the compiled loop integrates with {' or '.join(INTEGRATORS)}, not "
+                          f"{scenario.integrator}")
+    if getattr(scenario, "actuators", None) is not None:
+        # motor drivers (electrical dynamics, voltage and current limits, backlash) are only
+        # in the reference simulator
+        raise NotCompiled("motor drivers (the actuators: section) run only in the Python loop")
+    controller = build_controller(design)
+    try:
+        lti = fast_controller(controller)
+    except (BallbotInputError, TypeError) as exc:
+        raise NotCompiled(" ".join(str(exc).split())) from None
+    plant = build_plant(scenario.robot, scenario.model)
+    sizes = (("lotfiani", lti.nominal_options) if isinstance(lti, LotfianiForm)
+             else (lti.n_c, lti.n_u, lti.n_y))
+    key = (plant.options, lti.dt, scenario.duration, repr(scenario.reference),
+           scenario.fall_tilt, effective_torque_limit(scenario), scenario.integrator, *sizes)
+    return FastPlan(plant=plant, controller=lti, key=key)
+
+
+def simulate_planned(plans: Sequence[FastPlan], scenarios: Sequence[Any]) -> BatchResult:
+    """Simulate scenarios that share a plan key (:attr:`FastPlan.key`) as one recorded batch.
+
+    Each scenario keeps its own initial state, robot, controller, disturbances, sensors, delay
+    and seed; the rest is the key's. RK4 takes 15 steps per sample, as the reference simulator.
+    """
+    first, s0 = plans[0], scenarios[0]
+    key = first.key
+    return simulate_batch(
+        first.plant, x0=np.array([s.x0 for s in scenarios]), t_final=key[2],
+        robots=[s.robot for s in scenarios], controllers=[p.controller for p in plans],
+        reference=s0.reference, disturbances=[tuple(s.disturbances) for s in scenarios],
+        torque_limit=key[5], fall_tilt=key[4], integrator=key[6],
+        rk4_substeps=15 if key[6] == "rk4" else None,
+        sensors=[s.sensors for s in scenarios], delay_steps=[s.delay_steps for s in scenarios],
+        seed=[s.seed for s in scenarios], record=True, parallel=len(scenarios) > 1)
+
+
+def simulate_scenario_fast(scenario: Any, design: Any = None,
+                           plan: FastPlan | None = None) -> Any:
+    """One scenario in the compiled loop: the counterpart of
+    :func:`ballbot.scenarios.run_scenario` (``design``: the scenario the controller is designed
+    for; ``plan``: from :func:`fast_plan`, made here if not given). Returns a ``SimResult``."""
+    plan = fast_plan(scenario, design) if plan is None else plan
+    return simulate_planned([plan], [scenario]).result(0)
+
+
 # --------------------------------------------------------------------------- sweeps
 def sweep_backend(cases: Sequence[Any]) -> list[Any]:
     """A simulation backend for :mod:`ballbot.sweep` (``--backend fast``).
 
-    Cases on the 3D model whose controller has a linear form or is Lotfiani's CTM or SMC, whose
-    integrator is ``rk4`` or ``rk45`` and which have no actuator model (sensor models and delays
-    are in the compiled loop) are grouped (same model structure, sample period, duration,
-    reference, fall limit, torque limit and controller sizes, or for Lotfiani's controllers the
-    internal model's structure) and run as batches; every other case runs in the reference
-    simulator
+    The cases the compiled loop runs (:func:`fast_plan`) are grouped by their plan's key and
+    run as batches; every other case runs in the reference simulator
     (:func:`ballbot.sweep.executor.simulate_case`). Returns one ``SimResult`` (or
     the exception raised for it) per case, in order.
     """
-    from ballbot.scenarios import build_controller, build_plant, effective_torque_limit
     from ballbot.sweep.executor import simulate_case
 
     out: list[Any] = [None] * len(cases)
-    batches: dict[tuple[Any, ...], list[tuple[int, Any, Any]]] = {}
+    batches: dict[tuple[Any, ...], list[tuple[int, FastPlan]]] = {}
     for i, case in enumerate(cases):
         try:
             scenario, design = case.scenario, case.design_scenario
-            if (scenario is None or design is None or scenario.model != "3d"
-                    or scenario.integrator not in INTEGRATORS
-                    # motor drivers (electrical dynamics, voltage and current limits,
-                    # backlash) are only in the reference simulator
-                    or getattr(scenario, "actuators", None) is not None):
-                raise NotImplementedError  # not in the compiled loop
-            lti = fast_controller(build_controller(design))
-            plant = build_plant(scenario.robot, scenario.model)
-            sizes = (("lotfiani", lti.nominal_options) if isinstance(lti, LotfianiForm)
-                     else (lti.n_c, lti.n_u, lti.n_y))
-            key = (plant.options, lti.dt, scenario.duration, repr(scenario.reference),
-                   scenario.fall_tilt, effective_torque_limit(scenario), scenario.integrator,
-                   *sizes)
-            batches.setdefault(key, []).append((i, plant, lti))
+            if scenario is None or design is None:
+                raise NotCompiled("invalid run")
+            plan = fast_plan(scenario, design)
+            batches.setdefault(plan.key, []).append((i, plan))
         except Exception:  # not for the fast path: the reference simulator runs it
             try:
                 out[i] = simulate_case(case)
             except Exception as exc:  # recorded per run
                 out[i] = exc
-    for key, items in batches.items():
-        plant = items[0][1]
-        scen = [cases[i].scenario for i, _, _ in items]
+    for items in batches.values():
         try:
-            res = simulate_batch(
-                plant, x0=np.array([s.x0 for s in scen]), t_final=key[2],
-                robots=[s.robot for s in scen], controllers=[lti for _, _, lti in items],
-                reference=scen[0].reference, disturbances=[tuple(s.disturbances) for s in scen],
-                torque_limit=key[5], fall_tilt=key[4], integrator=key[6],
-                rk4_substeps=15 if key[6] == "rk4" else None,
-                sensors=[s.sensors for s in scen], delay_steps=[s.delay_steps for s in scen],
-                seed=[s.seed for s in scen], record=True)
-            for j, (i, _, _) in enumerate(items):
+            res = simulate_planned([p for _, p in items], [cases[i].scenario for i, _ in items])
+            for j, (i, _) in enumerate(items):
                 out[i] = res.result(j)
         except Exception as exc:  # the whole batch failed: each case records it
-            for i, _, _ in items:
+            for i, _ in items:
                 out[i] = exc
     return out

@@ -454,6 +454,14 @@ def kernel_source(options: ModelOptions, key: str | None = None, lanes: int = LA
 _KERNELS: dict[str, ModuleType] = {}
 
 
+def _kernel_prefix(options: ModelOptions, lanes: int, nominal: ModelOptions | None) -> str:
+    """File name prefix of a kernel module in the model cache."""
+    prefix = f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}_{lanes}"
+    if nominal is not None:
+        prefix += f"_lotfiani_{'fric' if nominal.friction else 'nofric'}"
+    return prefix
+
+
 def load_kernel(options: ModelOptions, lanes: int = LANES,
                 nominal: ModelOptions | None = None) -> ModuleType:
     """The kernel module of ``options`` (memory, the disk cache, or generated now).
@@ -465,10 +473,7 @@ def load_kernel(options: ModelOptions, lanes: int = LANES,
     key = kernel_key(options, lanes, nominal)
     mod = _KERNELS.get(key)
     if mod is None:
-        prefix = (f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}"
-                  f"_{lanes}")
-        if nominal is not None:
-            prefix += f"_lotfiani_{'fric' if nominal.friction else 'nofric'}"
+        prefix = _kernel_prefix(options, lanes, nominal)
         # The model modules are loaded before: codegen's lock is held while generating.
         model = _model_module_text(options)
         nominal_model = None if nominal is None else _model_module_text(nominal)
@@ -477,6 +482,31 @@ def load_kernel(options: ModelOptions, lanes: int = LANES,
                                                nominal_model))
         _KERNELS[key] = mod
     return mod
+
+
+def kernel_compiled(options: ModelOptions, integrator: str, lanes: int = LANES,
+                    nominal: ModelOptions | None = None) -> bool:
+    """Whether a run with ``integrator`` finds the kernel compiled (in this process or in numba's
+    disk cache); False: the next run generates and compiles it first (tens of seconds).
+
+    For a progress message only: numba has no public query of its cache, so this reads its
+    index (a private API); when that cannot be read it answers True (no message rather than a
+    wrong one).
+    """
+    from ballbot.models import codegen
+
+    key = kernel_key(options, lanes, nominal)
+    if key not in _KERNELS and not codegen.cache_path(_kernel_prefix(options, lanes, nominal),
+                                                      key).is_file():
+        return False
+    entry = "run_block_rk4" if integrator == "rk4" else "run_one_rk45"
+    try:
+        dispatcher = getattr(load_kernel(options, lanes, nominal), entry)
+        if dispatcher.signatures:
+            return True
+        return bool(dispatcher._cache._cache_file._load_index())
+    except Exception:  # another numba: say nothing
+        return True
 
 
 # --------------------------------------------------------------------------- preparation
