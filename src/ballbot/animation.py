@@ -423,6 +423,25 @@ def _imageio():
     return iio
 
 
+def require_writer(fmt: str) -> None:
+    """Check that a GIF or MP4 can be written here, before any work (HTML needs nothing).
+
+    Raises
+    ------
+    BallbotInputError
+        One line naming the missing package and the install command.
+    """
+    if fmt == "html":
+        return
+    try:
+        _imageio()
+    except BallbotInputError:
+        raise BallbotInputError(f"{fmt.upper()} output needs imageio: pip install "
+                                "'ballbot[anim]'") from None
+    if fmt == "mp4" and not has_mp4_support():
+        encode_frames([], "mp4", 1.0)  # raises its one-line error
+
+
 def has_mp4_support() -> bool:
     """Whether MP4 can be written (imageio and imageio-ffmpeg installed)."""
     return (importlib.util.find_spec("imageio") is not None
@@ -492,8 +511,7 @@ def write_animation(result: SimResult, robot: RobotParams, path: str | Path, *,
     fmt = animation_format(path)
     if fmt == "html":
         raise BallbotInputError("use ballbot.viewer.write_viewer for .html")
-    if fmt == "mp4" and not has_mp4_support():
-        encode_frames([], "mp4", fps)  # raises the one-line error before any rendering
+    require_writer(fmt)  # the one-line error before any rendering
     scene = build_scene(result, robot, fps=fps, speed=speed, max_frames=max_frames, title=title)
     frames = render_frames(scene, size=size, progress=progress)
     return atomic_write_bytes(path, encode_frames(frames, fmt, fps))

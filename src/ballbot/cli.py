@@ -7,6 +7,7 @@ name, bad value) prints one line on stderr and exits with status 2, never a trac
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import math
 import sys
@@ -196,23 +197,49 @@ def cmd_controllers(args: argparse.Namespace) -> None:
             print(f"{row['name']:<22} {row['description']}")
 
 
+def _say(message: str) -> None:
+    print(f"ballbot: {message}", file=sys.stderr, flush=True)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
-    """Simulate one scenario and write its results."""
+    """Simulate one scenario, with the command line's changes, and write its results."""
     from contextlib import nullcontext
 
     from ballbot.plotjob import PlotJob
 
     # started first: the plot process imports matplotlib while this one loads and simulates
     with nullcontext(False) if args.no_plots else PlotJob() as plots:
+        from ballbot.backends import simulate_scenario
+        from ballbot.overrides import load_scenario_with
         from ballbot.runner import run_and_write
-        from ballbot.scenarios import load_scenario
 
-        scenario = load_scenario(args.scenario)
+        scenario, changes = load_scenario_with(
+            args.scenario, robot=args.robot, controller=args.controller,
+            duration=args.duration, sets=args.set)
         if args.model:
             scenario = scenario.with_model(args.model)
-        summary, _ = run_and_write(scenario, Path(args.out), plots=plots)
+            changes.append(f"--model {args.model}")
+        result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say)
+        summary, _ = run_and_write(scenario, Path(args.out), plots=plots, result=result,
+                                   extra_summary={"backend": choice.name,
+                                                  "backend_note": choice.note,
+                                                  "changes": changes})
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
+
+
+def cmd_new(args: argparse.Namespace) -> None:
+    """Write an editable copy of a built-in robot or scenario (or of a file)."""
+    from ballbot.newfiles import write_new_file
+
+    out = args.out or f"{args.name}.yaml"
+    command = f"ballbot new {args.kind} {args.name} --from {args.from_}" + (
+        f" --robot {args.robot}" if args.robot else "")
+    path = write_new_file(args.kind, args.name, args.from_, out, robot=args.robot,
+                          force=args.force, made_by=f"'{command}' (ballbot {version()})")
+    use = ("ballbot simulate SCENARIO --robot " if args.kind == "robot"
+           else "ballbot simulate ") + str(path)
+    print(f"wrote {path}: edit it, then: {use}")
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -278,10 +305,11 @@ def _frame_size(text: str) -> tuple[int, int]:
 
 def cmd_animate(args: argparse.Namespace) -> None:
     """Write a 3D animation (GIF, MP4) or the interactive viewer (HTML) of a result."""
-    from ballbot.animation import animation_format, write_animation
+    from ballbot.animation import animation_format, require_writer, write_animation
     from ballbot.exports import read_result_dir
 
     fmt = animation_format(args.out)
+    require_writer(fmt)  # before reading and rendering: a missing extra is said at once
     result, summary = read_result_dir(args.result_dir)
     robot = _result_robot(summary, args.result_dir, args.robot)
     out = Path(args.out)
@@ -374,12 +402,39 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def version() -> str:
+    """The installed package's version (``unknown`` when run from a source tree that was never
+    installed)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("ballbot")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with "did you mean" for a mistyped command or choice."""
+
+    def _check_value(self, action: argparse.Action, value: Any) -> None:
+        choices = action.choices
+        if choices is None or value in choices:
+            return super()._check_value(action, value)
+        names = [str(c) for c in choices]
+        close = difflib.get_close_matches(str(value), names, n=1, cutoff=0.6)
+        hint = f"did you mean '{close[0]}'?" if close else "choose from " + ", ".join(names)
+        if isinstance(action, argparse._SubParsersAction):
+            raise argparse.ArgumentError(None, f"unknown command '{value}' ({hint})")
+        raise argparse.ArgumentError(action, f"invalid choice: '{value}' ({hint})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ballbot`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ballbot",
         description="Model, simulate and control ball-balancing robots (ballbots).",
     )
+    parser.add_argument("--version", action="version", version=f"ballbot {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name: str, func: Any, help_text: str, fmt: bool = True) -> argparse.ArgumentParser:
@@ -391,7 +446,8 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     add("robots", cmd_robots, "list the built-in robots")
-    p = add("show", cmd_show, "show a robot's parameters and derived quantities")
+    p = add("show", cmd_show, "show a robot's parameters and derived quantities (an editable "
+            "robot file: 'ballbot new robot NAME --from ROBOT')")
     p.add_argument("robot", help="built-in robot name or path to a robot file")
     add("scenarios", cmd_scenarios, "list the built-in scenarios")
     p = add("linearize", cmd_linearize, "linearize a robot's model at upright")
@@ -416,12 +472,41 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller sample period in s (default: the controller's own)")
     p.add_argument("--params", default=None,
                    help="YAML file of controller parameters, as under controller.params")
-    p = add("simulate", cmd_simulate, "simulate a scenario and write results and plots")
+    p = add("simulate", cmd_simulate, "simulate a scenario and write results and plots; "
+            "the compiled loop where it applies (the 'fast' extra: numba)")
     p.add_argument("scenario", help="built-in scenario name or path to a scenario file")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--robot", default=None, metavar="ROBOT",
+                   help="built-in robot name or robot file that replaces the scenario's robot "
+                        "(the controller is designed for it)")
+    p.add_argument("--controller", default=None, metavar="KIND",
+                   help="controller kind instead of the scenario's (see 'ballbot "
+                        "controllers'); its parameters with --set controller.params.KEY=VALUE")
+    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                   help="simulated time in s instead of the scenario's")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one field of the scenario file, e.g. initial_state.phi_deg=5, "
+                        "reference.target=[1,0], disturbances[0].start=2 (a YAML value; "
+                        "repeatable, applied after the options above, in order)")
     p.add_argument("--model", choices=("planar", "3d"), default=None,
                    help="override the scenario's plant model")
+    p.add_argument("--backend", choices=("auto", "fast", "reference"), default="auto",
+                   help="simulator: fast (the compiled loop, needs numba: pip install "
+                        "'ballbot[fast]'; 3d model, controllers with a compiled form, no "
+                        "actuators: section), reference (the Python loop) or auto (default: "
+                        "fast where it applies, else reference); summary.json says which ran")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p = add("new", cmd_new, "write an editable robot or scenario file, a copy of a built-in one "
+            "(or of a file) with its comments and source", fmt=False)
+    p.add_argument("kind", choices=("robot", "scenario"), help="robot or scenario")
+    p.add_argument("name", help="the new file's name field")
+    p.add_argument("--from", dest="from_", required=True, metavar="BUILTIN",
+                   help="built-in robot or scenario name (or a file) to copy")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="file to write (default: NAME.yaml)")
+    p.add_argument("--robot", default=None, metavar="ROBOT",
+                   help="scenario only: built-in robot name or robot file to use instead")
+    p.add_argument("--force", action="store_true", help="replace FILE if it exists")
     p = add("demo", cmd_demo, "run the Pham et al. scenarios and write results and plots")
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
     p.add_argument("--model", choices=("planar", "3d"), default="planar",
@@ -448,8 +533,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenarios run at once in worker processes (default: one per CPU)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p = add("animate", cmd_animate,
-            "3D animation of a result directory: .gif, .mp4 (needs imageio-ffmpeg) or an "
-            "interactive .html viewer", fmt=False)
+            "3D animation of a result directory: .gif (the 'anim' extra: pip install "
+            "'ballbot[anim]'), .mp4 (also imageio-ffmpeg) or an interactive .html viewer "
+            "(no extra)", fmt=False)
     p.add_argument("result_dir", metavar="RESULT_DIR",
                    help="directory written by 'ballbot simulate --out'")
     p.add_argument("--out", required=True, metavar="FILE", help="FILE.gif, FILE.mp4 or "
@@ -465,15 +551,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="frame size in pixels (default: 640x480)")
     p.add_argument("--robot", default=None,
                    help="robot file, if summary.json names one that is not built in")
-    p = add("export", cmd_export, "export a result directory as Parquet or MATLAB .mat",
-            fmt=False)
+    p = add("export", cmd_export, "export a result directory as Parquet (the 'export' extra: "
+            "pip install 'ballbot[export]') or MATLAB .mat", fmt=False)
     p.add_argument("result_dir", metavar="RESULT_DIR",
                    help="directory written by 'ballbot simulate --out'")
     p.add_argument("--format", choices=("parquet", "mat"), default=None,
                    help="file format (default: from the suffix of --out)")
     p.add_argument("--out", required=True, metavar="FILE", help="file to write")
     p = add("sweep", cmd_sweep, "run a sweep (Monte Carlo or grid) of a scenario and "
-            "summarize it; rerun the same command to resume")
+            "summarize it; rerun the same command to resume (the 'sweep' extra: pip install "
+            "'ballbot[sweep]'; 'fast' for the compiled loop)")
     p.add_argument("spec", help="built-in sweep name or path to a sweep file")
     p.add_argument("--out", required=True, help="results folder")
     p.add_argument("--workers", type=int, default=None,

@@ -41,7 +41,8 @@ def paper_comparison(scenario: Scenario, metrics: dict[str, Any]) -> list[dict[s
 
 def run_and_write(
     scenario: Scenario, out_dir: Path, *, plots: bool | PlotJob = True,
-    design_robot: RobotParams | None = None,
+    design_robot: RobotParams | None = None, result: Any = None,
+    extra_summary: dict[str, Any] | None = None,
 ) -> tuple[dict[str, Any], Any]:
     """Simulate a scenario and write timeseries.csv, summary.json and plots into ``out_dir``.
 
@@ -55,6 +56,12 @@ def run_and_write(
     design_robot : RobotParams, optional
         The robot the controller is designed for (default: the scenario's; see
         :func:`ballbot.scenarios.run_scenario`).
+    result : SimResult, optional
+        The scenario already simulated (e.g. in the compiled loop by
+        :func:`ballbot.backends.simulate_scenario`); default: simulated here with
+        :func:`ballbot.scenarios.run_scenario` (the Python loop).
+    extra_summary : dict, optional
+        More top-level keys for summary.json (e.g. the backend that ran).
 
     Returns
     -------
@@ -67,13 +74,15 @@ def run_and_write(
     from ballbot.resultfiles import write_result
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_scenario(scenario, design_robot=design_robot)
+    if result is None:
+        result = run_scenario(scenario, design_robot=design_robot)
     metrics = {k: {"value": v, "unit": u} for k, (v, u) in summary_metrics(result).items()}
     extra = {
         "description": scenario.description,
         "source": scenario.source,
         "controller_kind": scenario.controller,
         "sample_time_s": scenario.sample_time,
+        **(extra_summary or {}),
         "paper_comparison": paper_comparison(scenario, metrics),
     }
     write_result(result, out_dir, scenario_name=scenario.name, extra_summary=extra)

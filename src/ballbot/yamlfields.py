@@ -42,18 +42,35 @@ def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise BallbotInputError(f"{p}: cannot read file: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise BallbotInputError(f"{p}: not valid YAML{where}: {problem}") from None
+    data = load_yaml_text(text, str(p))
     if not isinstance(data, dict):
         raise BallbotInputError(
             f"{p}: top level is {type(data).__name__}: a mapping of fields is required"
         )
     return data
+
+
+def load_yaml_text(text: str, source: str) -> Any:
+    """Parse YAML text (a file's, or a value given on the command line) with the project's rules.
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        Name used in error messages (a file, or e.g. ``--set KEY``).
+
+    Raises
+    ------
+    BallbotInputError
+        If the text is not valid YAML.
+    """
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise BallbotInputError(f"{source}: not valid YAML{where}: {problem}") from None
 
 
 class Fields:
