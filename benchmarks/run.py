@@ -25,8 +25,11 @@ pitch, 10 s, 1 ms integration steps, 15 ms control):
 For each: the real-time factor (simulated time / wall time, per rollout), rollout-steps per second
 (a rollout-step is 1 ms of one rollout, whatever the integrator does inside) and the ratio to the
 reference path. Then the JIT compile time (a fresh process and model cache) and the time of a
-cold and a warm ``ballbot simulate pham-balance --out DIR`` process. Wall times are the best of a
-few repeats (the machine may be shared); nothing here asserts a time.
+cold and a warm ``ballbot simulate pham-balance --out DIR`` process (with ``--model 3d`` it runs
+the compiled loop, so its cold time includes the compile). Wall times are the best of a few
+repeats (the machine may be shared); nothing here asserts a time. Progress lines (what is being
+timed) go to stderr. Without numba (``pip install "ballbot[fast]"``) the compiled rows are
+skipped, with a line saying so.
 """
 
 from __future__ import annotations
@@ -54,6 +57,22 @@ TILT_DEG = 2.0
 #: friction terms of the full model would vanish; these modest values make them count.
 FRICTION = dict(ball_ground_viscous=0.5, ball_ground_coulomb=1.0, ball_body_viscous=0.1,
                 ball_body_coulomb=0.05, smoothing_velocity=0.01)
+
+
+def progress(message: str) -> None:
+    """One line on stderr saying what is being timed (the whole run takes minutes)."""
+    print(f"benchmark: {message}", file=sys.stderr, flush=True)
+
+
+def fast_path_missing() -> str | None:
+    """Why the compiled rows cannot run here (numba missing), or None."""
+    from ballbot.fastsim import FastPathUnavailable, require_numba
+
+    try:
+        require_numba()
+    except FastPathUnavailable as exc:
+        return str(exc)
+    return None
 
 
 def _best(fn: Any, repeats: int) -> tuple[float, Any]:
@@ -187,6 +206,7 @@ def jit_times() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, BALLBOT_CACHE_DIR=cache)
         for label in ("cold", "warm"):
+            progress(f"timing the JIT compile in a fresh process, {label} cache")
             res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                                  text=True, check=True)
             setup_s, rk4_s, rk45_s = (float(v) for v in res.stdout.split())
@@ -206,6 +226,7 @@ def cli_times() -> dict[str, Any]:
                              ("warm --model 3d", ["--model", "3d"])):
             if label == "cold --model 3d":
                 env = dict(os.environ, BALLBOT_CACHE_DIR=os.path.join(tmp, "cache3d"))
+            progress(f"timing a 'ballbot simulate pham-balance' process ({label})")
             t0 = time.perf_counter()
             subprocess.run(exe + ["simulate", "pham-balance", "--out", os.path.join(tmp, "o"),
                                   *extra], env=env, capture_output=True, check=False)
@@ -230,6 +251,10 @@ def main(argv: list[str] | None = None) -> int:
 
     rows: list[dict[str, Any]] = []
     ref_t = 2.0 if args.quick else T_FINAL
+    missing = fast_path_missing()
+    if missing:
+        progress(f"skipping the compiled rows (fast, batch, MuJoCo under the compiled "
+                 f"controller, JIT): {missing}")
 
     def add(path: str, wall: float, sim_s: float, rollouts: int = 1, **extra: Any) -> None:
         steps = rollouts * round(sim_s / STEP)
@@ -243,16 +268,25 @@ def main(argv: list[str] | None = None) -> int:
         tag = "" if friction else " [Pham as published: no friction terms]"
         plant, ctrl, x0 = s["plant"], s["controller"], s["x0"]
         if friction:
+            progress(f"timing reference (lambdify + solve_ivp per sample), {ref_t:g} s "
+                     "simulated")
             ref = reference_path(s, ref_t)
             add("reference (lambdify + solve_ivp per sample)", ref["wall_s"], ref_t,
                 build_s=ref["build_s"], rhs_evaluations=ref["rhs_evaluations"])
+            progress(f"timing simulate rk45 (the package's Python loop), {T_FINAL:g} s")
             wall, _ = _best(partial(simulate, plant, ctrl, x0=x0, t_final=T_FINAL,
                                     integrator="rk45"), 1)
             add("simulate rk45 (package, rtol 1e-7)", wall, T_FINAL)
+            progress(f"timing simulate rk4 (the package's Python loop), {T_FINAL:g} s")
             wall, res_rk4 = _best(partial(simulate, plant, ctrl, x0=x0, t_final=T_FINAL,
                                           integrator="rk4", rk4_substeps=15), 1)
             add("simulate rk4 (package, 1 ms)", wall, T_FINAL)
+        if missing:
+            rows.append({"path": "fast, batch and MuJoCo rows" + tag, "skipped": missing})
+            continue
+        progress("compiling or loading the fast loop" + tag)
         simulate_fast(plant, ctrl, x0=x0, t_final=0.1)  # compile or load the kernel
+        progress(f"timing fast rk4 (simulate_fast, {args.repeats} repeats)" + tag)
         wall, fast = _best(partial(simulate_fast, plant, ctrl, x0=x0, t_final=T_FINAL),
                            args.repeats)
         add("fast rk4, simulate_fast call" + tag, wall, T_FINAL)
@@ -267,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
             m = ref["states"].shape[0] - 1  # the samples (the last row is the end time)
             rows[-1]["max_abs_state_diff_vs_reference_path"] = float(
                 np.max(np.abs(fast.states[:m] - ref["states"][:m])))
+            progress("timing fast rk45 (compiling or loading it first)")
             simulate_fast(plant, ctrl, x0=x0, t_final=0.1, integrator="rk45")
             wall, _ = _best(partial(simulate_fast, plant, ctrl, x0=x0, t_final=T_FINAL,
                                     integrator="rk45"), args.repeats)
@@ -278,12 +313,14 @@ def main(argv: list[str] | None = None) -> int:
             xs[:, 4] = rng.uniform(-math.pi, math.pi, n)
             simulate_batch(plant, ctrl, x0=xs[:32], t_final=0.1)
             for threads in (default_threads(), 1):
+                progress(f"timing batch N={n} on {threads} thread(s)" + tag)
                 wall = min(simulate_batch(plant, ctrl, x0=xs, t_final=T_FINAL,
                                           threads=threads).wall_s
                            for _ in range(max(1, args.repeats // 2)))
                 add(f"batch N={n}, {threads} thread{'s' if threads > 1 else ''}" + tag, wall,
                     T_FINAL, rollouts=n)
         if not friction:  # the MuJoCo model is the frictionless robot (ballbot.crosscheck)
+            progress("timing MuJoCo (RK4 and Euler), when it is installed" + tag)
             mj = mujoco_path(s, T_FINAL, max(2, args.repeats // 2))
             if "skipped" in mj:
                 rows.append({"path": "mujoco (Python stepping, compiled controller)" + tag,
@@ -317,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     report["single_rollout_vs_mujoco"] = _vs_mujoco(rows)
     if not args.quick:
-        report["jit"] = jit_times()
+        report["jit"] = {"skipped": missing} if missing else jit_times()
         report["cli"] = cli_times()
     if args.json:
         print(json.dumps(report, indent=2, default=float))

@@ -72,8 +72,8 @@ def choose_backend(scenario: Any, backend: str = AUTO, *, design: Any = None) ->
     from ballbot.fastsim.compiled import FastPathUnavailable, require_numba
 
     try:
+        plan = fast_plan(scenario, design)  # first: a planar scenario never imports numba
         require_numba()
-        plan = fast_plan(scenario, design)
     except (FastPathUnavailable, NotCompiled) as exc:
         if backend == FAST:
             raise BallbotInputError(f"simulation backend 'fast' cannot run scenario "

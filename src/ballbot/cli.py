@@ -472,8 +472,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller sample period in s (default: the controller's own)")
     p.add_argument("--params", default=None,
                    help="YAML file of controller parameters, as under controller.params")
-    p = add("simulate", cmd_simulate, "simulate a scenario and write results and plots; "
-            "the compiled loop where it applies (the 'fast' extra: numba)")
+    p = add("simulate", cmd_simulate, "simulate a scenario, with your robot and changes, and "
+            "write results and plots (the compiled loop where it applies: the 'fast' extra)")
     p.add_argument("scenario", help="built-in scenario name or path to a scenario file")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--robot", default=None, metavar="ROBOT",
@@ -499,7 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("new", cmd_new, "write an editable robot or scenario file, a copy of a built-in one "
             "(or of a file) with its comments and source", fmt=False)
     p.add_argument("kind", choices=("robot", "scenario"), help="robot or scenario")
-    p.add_argument("name", help="the new file's name field")
+    p.add_argument("name", metavar="NAME", help="the new file's name field")
     p.add_argument("--from", dest="from_", required=True, metavar="BUILTIN",
                    help="built-in robot or scenario name (or a file) to copy")
     p.add_argument("--out", default=None, metavar="FILE",
