@@ -24,6 +24,7 @@ file and line, so a law that runs in Python but could not be printed never gets 
 from __future__ import annotations
 
 import ast
+import copy
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -242,8 +243,7 @@ class LawSource:
         """
         rename = dict(rename or {})
         fn = self.functions[name]
-        node = ast.parse(ast.unparse(fn.node)).body[0]
-        assert isinstance(node, ast.FunctionDef)
+        node = copy.deepcopy(fn.node)
         local = set(fn.arg_names) | {n.id for n in ast.walk(node)
                                      if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
         constants = self.constants

@@ -292,6 +292,8 @@ class _FunctionPrinter:
         if isinstance(node, ast.Attribute):
             return self._attr_type(node)
         if isinstance(node, ast.Subscript):
+            if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
+                return INT
             base = self.etype(node.value, lenient)
             if base is None:
                 return None
@@ -503,7 +505,7 @@ class _FunctionPrinter:
         lines = [self.p.prototype(self.fn.name) + " {"]
         used = {n.id for n in ast.walk(ast.Module(body=self.body, type_ignores=[]))
                 if isinstance(n, ast.Name)}
-        for name, t in self.args:
+        for name, _t in self.args:
             if name not in used:
                 lines.append(f"    (void){name};")
         for name, t in self.locals.items():
@@ -647,7 +649,7 @@ class _FunctionPrinter:
 def _support(real: str, f: str, used: set[str]) -> list[str]:
     code = {
         "bb_fmod": [
-            f"/* Python's % of reals: the result has the sign of the divisor. */",
+            "/* Python's % of reals: the result has the sign of the divisor. */",
             f"static {real} bb_fmod({real} a, {real} b) {{",
             f"    {real} m = fmod{f}(a, b);",
             "    if (m != 0) {",
@@ -788,7 +790,7 @@ def c_library(definition: LawDefinition, params: Any, *, real: str = "double",
     header = _header(d, pr, up, title)
     params_struct = _struct(pr.struct("params"), d.params.fields, real)
     work_struct = _struct(pr.struct("work"), d.work.fields, real)
-    state_struct = _struct(pr.struct("law_state"), d.state.fields, real)
+    state_struct = _struct(pr.struct("state"), d.state.fields, real)
     init_lines = []
     for f in d.params.fields:
         comment = f"{f.doc} [{f.unit}]" if f.unit else f.doc
@@ -821,7 +823,7 @@ def c_library(definition: LawDefinition, params: Any, *, real: str = "double",
         "",
         "/* The one mutable struct: the law's state, its scratch and its last signals. */",
         "static struct {",
-        f"    {pr.struct('law_state')} law;",
+        f"    {pr.struct('state')} law;",
         f"    {pr.struct('work')} work;",
         f"    {pr.struct('signals')} signals;",
         f"}} {prefix}_instance;",
@@ -909,14 +911,14 @@ def _header(d: LawDefinition, pr: _Printer, up: str, title: str) -> str:
         port_struct("command", d.command), "",
         "/* What the law reports besides the command (read after step()). */",
         sig_struct, "",
-        f"/* Clear the state and scratch and reset the law: call once before the first step. */",
+        "/* Clear the state and scratch and reset the law: call once before the first step. */",
         f"void {prefix}_init(void);",
-        f"/* Put the law's state where a run starts (integrators, bumpless start). */",
+        "/* Put the law's state where a run starts (integrators, bumpless start). */",
         f"void {prefix}_reset(void);",
-        f"/* One sample: read the measurement and reference, write the command. */",
+        "/* One sample: read the measurement and reference, write the command. */",
         f"void {prefix}_step(const {prefix}_measurement *measurement,",
         f"        const {prefix}_reference *reference, {prefix}_command *command);",
-        f"/* The signals of the last step. */",
+        "/* The signals of the last step. */",
         f"const {prefix}_signals *{prefix}_last_signals(void);",
         "",
         f"#endif /* {up}_H */",
