@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import types
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import ModuleType
@@ -29,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from ballbot.law.externals import Extern, External
 from ballbot.law.layout import Layout
-from ballbot.law.subset import LawSource
+from ballbot.law.subset import LawSource, SourceModule
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,13 @@ class LawDefinition:
         Sample period [s].
     doc : str
         One paragraph on what the law is, for printed headers and READMEs.
+    externals : sequence of External
+        The functions that stand for the law's declared ones (:mod:`ballbot.law.externals`).
+
+    Raises
+    ------
+    LawSyntaxError
+        If a function the law reaches is outside the subset (checked here, before any target).
     """
 
     name: str
@@ -84,13 +93,16 @@ class LawDefinition:
     doc: str = ""
     step_name: str = "step"
     reset_name: str = "reset"
+    externals: tuple[External, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "modules", tuple(self.modules))
+        object.__setattr__(self, "externals", tuple(self.externals))
         for attr in ("measurement", "reference", "command"):
             object.__setattr__(self, attr, tuple(getattr(self, attr)))
         if not self.name.isidentifier():
             raise ValueError(f"law name {self.name!r} must be an identifier")
+        self.source.reachable([self.reset_name, self.step_name])
 
     @property
     def n_y(self) -> int:
@@ -109,13 +121,13 @@ class LawDefinition:
 
     @property
     def source(self) -> LawSource:
-        """The parsed, checked functions of :attr:`modules` (parsed once per process)."""
-        return law_source(self.modules)
+        """The parsed functions of :attr:`modules` and :attr:`externals` (once per process)."""
+        return law_source(self.modules, self.externals)
 
     def entry(self, which: str) -> Any:
         """The Python function ``step`` or ``reset`` (the Python target)."""
         name = {"step": self.step_name, "reset": self.reset_name}[which]
-        return getattr(self.modules[0], name)
+        return _bound(self.modules, self.externals)[name]
 
     def layouts(self) -> dict[str, Layout]:
         """The four records by role."""
@@ -127,15 +139,60 @@ class LawDefinition:
         return LawInstance(self, params)
 
 
+def _module_text(m: ModuleType) -> tuple[str, str]:
+    path = inspect.getsourcefile(m)
+    if path is None:  # pragma: no cover - a module without a file cannot be printed
+        raise ValueError(f"module {m.__name__} has no source file")
+    with open(path, encoding="utf-8") as fh:
+        return fh.read(), path
+
+
 @functools.lru_cache(maxsize=64)
-def _parsed(modules: tuple[ModuleType, ...]) -> LawSource:
-    return LawSource((inspect.getsource(m), inspect.getsourcefile(m) or m.__name__,
-                      vars(m)) for m in modules)
+def law_source(modules: tuple[ModuleType, ...],
+               externals: tuple[External, ...] = ()) -> LawSource:
+    """The law functions of some modules and externals (cached per argument tuple)."""
+    parts = []
+    for m in modules:
+        text, path = _module_text(m)
+        parts.append(SourceModule(text, path, vars(m)))
+    by_module: dict[str, tuple[ModuleType, dict[str, str]]] = {}
+    for e in externals:
+        by_module.setdefault(e.module.__name__, (e.module, {}))[1][e.function] = e.name
+    for m, select in by_module.values():
+        text, path = _module_text(m)
+        parts.append(SourceModule(text, path, vars(m), select))
+    return LawSource(parts)
 
 
-def law_source(modules: Sequence[ModuleType]) -> LawSource:
-    """The checked law functions of some modules (cached per module tuple)."""
-    return _parsed(tuple(modules))
+@functools.lru_cache(maxsize=64)
+def _bound(modules: tuple[ModuleType, ...],
+           externals: tuple[External, ...]) -> dict[str, Any]:
+    """The law modules' functions with their declared functions bound to the externals.
+
+    Without externals these are the modules' own functions. With them, the functions of the
+    modules that declare an extern are rebuilt over a copy of their module's namespace in which
+    the declared names are the external functions (the modules themselves are not changed).
+    """
+    supplied = {e.name: getattr(e.module, e.function) for e in externals}
+    out: dict[str, Any] = {}
+    for m in reversed(modules):  # the law module last: its names win
+        ns = vars(m)
+        declared = {k for k, v in ns.items() if isinstance(v, Extern)}
+        missing = declared - set(supplied)
+        if missing:
+            raise ValueError(f"{m.__name__} declares {sorted(missing)}: the definition supplies "
+                             f"no external for them")
+        if not declared:
+            out.update({k: v for k, v in ns.items() if isinstance(v, types.FunctionType)})
+            continue
+        g = dict(ns)
+        g.update(supplied)
+        for k, v in ns.items():
+            if isinstance(v, types.FunctionType) and v.__module__ == m.__name__:
+                g[k] = types.FunctionType(v.__code__, g, v.__name__, v.__defaults__,
+                                          v.__closure__)
+        out.update({k: v for k, v in g.items() if isinstance(v, types.FunctionType)})
+    return out
 
 
 class LawInstance:

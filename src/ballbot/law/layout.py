@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import collections
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -176,6 +176,30 @@ class Layout:
             out.append(arr)
         if not self.fields:
             out.append(np.zeros(1))
+        return self._tuple(*out)
+
+    def stack(self, records: Sequence[Any]) -> Any:
+        """One record of all runs: each field's row ``k`` is ``records[k]``'s value.
+
+        What the compiled loop holds (:mod:`ballbot.targets.numba_source`): a scalar parameter
+        becomes a one-dimensional array over the runs, an array field gains a leading axis.
+        """
+        if not records:
+            raise ValueError(f"{self.name}: no records to stack")
+        out = []
+        for f in self.fields:
+            out.append(np.ascontiguousarray(
+                np.stack([np.asarray(getattr(r, f.name), dtype=f.numpy_dtype)
+                          for r in records])))
+        if not self.fields:
+            out.append(np.zeros((len(records), 1)))
+        return self._tuple(*out)
+
+    def rows(self, n: int) -> Any:
+        """``n`` zeroed rows of this record (the compiled loop's state, work and signals)."""
+        out = [np.zeros((n, *f.shape), dtype=f.numpy_dtype) for f in self.fields]
+        if not self.fields:
+            out.append(np.zeros((n, 1)))
         return self._tuple(*out)
 
     def as_dict(self, record: Any) -> dict[str, Any]:

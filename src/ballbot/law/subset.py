@@ -62,15 +62,23 @@ class LawFunction:
     Attributes
     ----------
     name : str
+        Its name in the law (a function taken from a generated module may be renamed).
     node : ast.FunctionDef
         As written (annotations and docstring kept).
     filename : str
         Where it was written, for error messages.
+    constants : dict
+        The numeric constants of its module (inlined by the printers).
+    math_aliases : dict
+        Names of its module bound to ``math`` functions (``from math import cos``) -> the
+        function's name in ``math``.
     """
 
     name: str
     node: ast.FunctionDef
     filename: str
+    constants: Mapping[str, int | float]
+    math_aliases: Mapping[str, str]
 
     @property
     def arg_names(self) -> tuple[str, ...]:
@@ -100,47 +108,101 @@ class LawFunction:
         return sizes.pop() if sizes else 0
 
 
+@dataclass(frozen=True)
+class SourceModule:
+    """A module whose functions a law may call.
+
+    Attributes
+    ----------
+    text : str
+        Its source.
+    filename : str
+        For messages.
+    namespace : mapping
+        What its names are bound to (the module's ``__dict__``).
+    select : mapping or None
+        Only these functions, renamed (module name -> law name); None: every function under its
+        own name. Generated model modules are taken this way (``mass_matrix`` ->
+        ``nom_mass_matrix``).
+    """
+
+    text: str
+    filename: str
+    namespace: Mapping[str, Any]
+    select: Mapping[str, str] | None = None
+
+
+def _module_constants(namespace: Mapping[str, Any]) -> tuple[dict[str, int | float],
+                                                              dict[str, str]]:
+    constants: dict[str, int | float] = {}
+    aliases: dict[str, str] = {}
+    for key, value in namespace.items():
+        if key.startswith("__"):
+            continue
+        if isinstance(value, bool):
+            constants[key] = int(value)
+        elif isinstance(value, int | float):
+            constants[key] = value
+        elif callable(value) and getattr(math, getattr(value, "__name__", ""), None) is value \
+                and value.__name__ in MATH_FUNCTIONS:
+            aliases[key] = value.__name__
+    return constants, aliases
+
+
 class LawSource:
-    """The functions and constants of one or more law source texts.
+    """The functions of one or more modules that laws are written in.
 
     Parameters
     ----------
-    sources : iterable of (text, filename, namespace)
-        Each a module's source text, its file name (for messages) and the mapping its names
-        resolve in (the module's ``__dict__``: numeric constants are read from it).
+    modules : iterable of SourceModule
 
-    Raises
-    ------
-    LawSyntaxError
-        If a function uses what the subset does not have, or names something unknown.
+    Notes
+    -----
+    A function is checked against the subset when a law reaches it (:meth:`reachable`), so a
+    generated module may hold functions a law never calls.
     """
 
-    def __init__(self, sources: Iterable[tuple[str, str, Mapping[str, Any]]]) -> None:
+    def __init__(self, modules: Iterable[SourceModule]) -> None:
         self.functions: dict[str, LawFunction] = {}
-        self.constants: dict[str, int | float] = {}
-        for text, filename, namespace in sources:
-            tree = ast.parse(text, filename)
+        self._checked: set[str] = set()
+        for m in modules:
+            constants, aliases = _module_constants(m.namespace)
+            tree = ast.parse(m.text, m.filename)
             for node in tree.body:
-                if isinstance(node, ast.FunctionDef):
-                    if node.name in self.functions:
-                        raise LawSyntaxError(f"{filename}:{node.lineno}: function {node.name} "
-                                             "is defined twice")
-                    self.functions[node.name] = LawFunction(node.name, node, filename)
-            for key, value in namespace.items():
-                if isinstance(value, bool):
-                    self.constants[key] = int(value)
-                elif isinstance(value, int | float) and not key.startswith("__"):
-                    self.constants[key] = value
-        for fn in self.functions.values():
-            self._check(fn)
+                if not isinstance(node, ast.FunctionDef):
+                    continue
+                if m.select is not None:
+                    if node.name not in m.select:
+                        continue
+                    node.name = m.select[node.name]
+                if node.name in self.functions:
+                    raise LawSyntaxError(f"{m.filename}:{node.lineno}: function {node.name} "
+                                         "is defined twice")
+                self.functions[node.name] = LawFunction(node.name, node, m.filename,
+                                                        constants, aliases)
+            if m.select is not None:
+                missing = set(m.select.values()) - set(self.functions)
+                if missing:
+                    names = sorted(k for k, v in m.select.items() if v in missing)
+                    raise LawSyntaxError(f"{m.filename}: has no functions {names}")
 
     # -- checks ----------------------------------------------------------------------------
     def _fail(self, fn: LawFunction, node: ast.AST, what: str) -> LawSyntaxError:
         line = getattr(node, "lineno", fn.node.lineno)
         return LawSyntaxError(f"{fn.filename}:{line}: in law function {fn.name}: {what}")
 
+    def check(self, name: str) -> None:
+        """Check one function against the subset (once)."""
+        if name not in self._checked:
+            self._check(self.functions[name])
+            self._checked.add(name)
+
     def _check(self, fn: LawFunction) -> None:
         args = set(fn.arg_names)
+        for a in args:
+            if "__" in a:
+                raise self._fail(fn, fn.node, f"argument '{a}': names with '__' are kept for "
+                                 "the printers")
         if fn.node.args.vararg or fn.node.args.kwarg or fn.node.args.kwonlyargs \
                 or fn.node.args.defaults or fn.node.decorator_list:
             raise self._fail(fn, fn.node, "only plain positional arguments, no defaults or "
@@ -160,13 +222,19 @@ class LawSource:
                 if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load):
                     name = node.id
                     if (name not in args and name not in stored and name not in self.functions
-                            and name not in self.constants and name not in BUILTINS
-                            and name != "math"):
+                            and name not in fn.constants and name not in fn.math_aliases
+                            and name not in BUILTINS and name != "math"):
                         raise self._fail(fn, node, f"name '{name}' is not an argument, a local, "
                                          "a law function, a numeric constant or math")
                 if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store) \
-                        and node.id in self.constants:
-                    raise self._fail(fn, node, f"assigns to the module constant '{node.id}'")
+                        and (node.id in fn.constants or node.id in self.functions):
+                    raise self._fail(fn, node, f"assigns to '{node.id}', a module constant or a "
+                                     "law function")
+                if isinstance(node, ast.Name | ast.arg):
+                    ident = node.id if isinstance(node, ast.Name) else node.arg
+                    if "__" in ident:
+                        raise self._fail(fn, node, f"name '{ident}': names with '__' are kept "
+                                         "for the printers")
                 if isinstance(node, ast.Call):
                     self._check_call(fn, node)
                 if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
@@ -193,6 +261,8 @@ class LawSource:
             if f.attr not in MATH_FUNCTIONS:
                 raise self._fail(fn, node, f"math.{f.attr} is not in the subset")
             return
+        if isinstance(f, ast.Name) and f.id in fn.math_aliases and f.id not in fn.arg_names:
+            return
         if isinstance(f, ast.Name) and (f.id in self.functions or f.id in BUILTINS):
             if f.id in ("min", "max") and len(node.args) < 2:
                 raise self._fail(fn, node, f"{f.id} of two or more numbers only")
@@ -212,6 +282,7 @@ class LawSource:
                                      f"{' -> '.join(path + (name,))} is not in the subset")
             if name in seen:
                 return
+            self.check(name)
             for callee in self.callees(name):
                 visit(callee, path + (name,))
             seen.add(name)
@@ -246,7 +317,8 @@ class LawSource:
         node = copy.deepcopy(fn.node)
         local = set(fn.arg_names) | {n.id for n in ast.walk(node)
                                      if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
-        constants = self.constants
+        constants = fn.constants
+        aliases = fn.math_aliases
 
         class Inline(ast.NodeTransformer):
             def visit_Name(self, n: ast.Name) -> ast.AST:
@@ -255,6 +327,10 @@ class LawSource:
                         return ast.copy_location(ast.Name(rename[n.id], ast.Load()), n)
                     if n.id in constants:
                         return ast.copy_location(_constant(constants[n.id]), n)
+                    if n.id in aliases:
+                        return ast.copy_location(
+                            ast.Attribute(ast.Name("math", ast.Load()), aliases[n.id],
+                                          ast.Load()), n)
                 return n
 
             def visit_Attribute(self, n: ast.Attribute) -> ast.AST:
