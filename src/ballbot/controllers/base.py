@@ -30,6 +30,18 @@ class ReferenceSample:
     yaw_rate: float = 0.0
 
 
+REFERENCE_VECTOR = ("x_ref", "y_ref", "vx_ref", "vy_ref", "psi_ref", "psi_rate_ref")
+"""The entries of the reference vector every law reads, in order (SI: m, m/s, rad, rad/s)."""
+
+
+def reference_vector(reference: ReferenceSample) -> np.ndarray:
+    """``r = [x_ref, y_ref, vx_ref, vy_ref, psi_ref, psi_rate_ref]``, shape (6,)."""
+    pos = np.asarray(reference.position, dtype=float).reshape(2)
+    vel = np.asarray(reference.velocity, dtype=float).reshape(2)
+    return np.array([pos[0], pos[1], vel[0], vel[1], float(reference.yaw),
+                     float(reference.yaw_rate)])
+
+
 class Controller(Protocol):
     """A discrete-time controller run with zero-order hold.
 

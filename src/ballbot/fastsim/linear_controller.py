@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.controllers.base import ReferenceSample
+from ballbot.controllers.base import ReferenceSample, reference_vector
 from ballbot.errors import BallbotInputError
 from ballbot.models.states import IX, N_X
 
@@ -69,14 +69,6 @@ REFERENCE_STATE = {"x": 0, "y": 1, "x_dot": 2, "y_dot": 3, "psi": 4, "psi_dot": 
 
 class NotLinearError(BallbotInputError):
     """The controller has no discrete LTI form; it runs only in the Python simulation loop."""
-
-
-def reference_vector(reference: ReferenceSample) -> np.ndarray:
-    """``r = [x_ref, y_ref, vx_ref, vy_ref, psi_ref, psi_rate_ref]``, shape (6,)."""
-    pos = np.asarray(reference.position, dtype=float).reshape(2)
-    vel = np.asarray(reference.velocity, dtype=float).reshape(2)
-    return np.array([pos[0], pos[1], vel[0], vel[1], float(reference.yaw),
-                     float(reference.yaw_rate)])
 
 
 def _wrap(a: float) -> float:
