@@ -24,7 +24,7 @@ import sys
 import numpy as np
 import pytest
 
-from ballbot.controllers.base import ZeroController
+from ballbot.controllers.lti import ZeroController
 from ballbot.crosscheck import (
     INSTALL_HINT,
     MujocoBallbot,

@@ -394,7 +394,9 @@ def test_controller_protocol_and_signals(robot, design):
     x = np.zeros(10)
     x[IX["x"]], x[IX["y"]] = 1.5, -0.5
     ctrl.step(0.0, x, ReferenceSample(position=np.array([1.5, -0.5])))
-    assert ctrl.signals()["u_x"] == 0.0 and ctrl.signals()["u_y"] == 0.0
+    # zero to rounding: the LTI law sums the position, reference and x5 terms one by one
+    # (each ~K 1.5 ~ 1e2 N m, so 1e-12 N m is a few units in the last place)
+    assert abs(ctrl.signals()["u_x"]) < 1e-12 and abs(ctrl.signals()["u_y"]) < 1e-12
     with pytest.raises(ValueError):
         ctrl.step(0.0, np.zeros(9), ReferenceSample())
 

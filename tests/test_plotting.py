@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ballbot import plotting
-from ballbot.controllers.base import ZeroController
+from ballbot.controllers.lti import ZeroController
 from ballbot.models.states import STATE, actuator_signals
 from ballbot.simulation import ForceImpulse, Hold, Step, simulate
 

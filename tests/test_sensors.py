@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ballbot.controllers.base import ZeroController
+from ballbot.controllers.lti import ZeroController
 from ballbot.controllers.registry import make_controller
 from ballbot.drives import wheel_speed_matrix
 from ballbot.errors import BallbotInputError

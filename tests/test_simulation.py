@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from ballbot.controllers.base import ReferenceSample, ZeroController
+from ballbot.controllers.base import ReferenceSample
+from ballbot.controllers.lti import ZeroController
 from ballbot.errors import BallbotInputError
 from ballbot.models.planar import PlanarPlant
 from ballbot.models.states import STATE, STATE_NAMES, actuator_signals

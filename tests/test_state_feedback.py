@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.state_feedback import (
     FullStateLQRController,
     design_full_lqr,
     reachable_states,
-    yaw_aligned_error,
 )
 from ballbot.models.states import IX, STATE_NAMES
 from ballbot.models.threed import Ballbot3D
@@ -64,10 +64,17 @@ def test_balances_from_tilt_and_is_yaw_invariant(pham_3d):
     np.testing.assert_allclose(runs[0], runs[1], atol=1e-6)
 
 
-def test_yaw_aligned_error_rotation():
-    e = np.zeros(10)
-    e[IX["x"]] = 1.0
-    out = yaw_aligned_error(e, np.pi / 2)
-    assert out[IX["x"]] == pytest.approx(0.0, abs=1e-15)
-    assert out[IX["y"]] == pytest.approx(-1.0)
-
+def test_heading_frame_turns_the_horizontal_error(pham_3d):
+    # At psi = 90 deg a world-x position error is a heading-frame y error of -1 m: the law
+    # commands what it commands at psi = 0 for e_y = -1 (the heading frame of the LTI law).
+    robot, plant = pham_3d
+    ctrl = FullStateLQRController(design_full_lqr(robot, plant, dt=0.015))
+    turned = np.zeros(10)
+    turned[IX["x"]] = 1.0
+    turned[IX["psi"]] = np.pi / 2
+    plain = np.zeros(10)
+    plain[IX["y"]] = -1.0
+    a = ctrl.step(0.0, turned, ReferenceSample(yaw=np.pi / 2))
+    b = ctrl.step(0.0, plain, ReferenceSample())
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(a)) > 1.0  # the error does command something

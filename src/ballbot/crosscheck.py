@@ -533,7 +533,9 @@ def _compiled_loop(lti: Any, options: Any) -> _Loop:
     from ballbot.fastsim import load_kernel
 
     kernel = load_kernel(options)
-    a = lti.arrays()
+    from ballbot.fastsim.linear_controller import kernel_arrays
+
+    a = kernel_arrays(lti)
     xc = np.zeros(lti.n_c)
     w = np.empty(lti.n_w)
     xh, dxc = np.empty(max(lti.n_c, 1)), np.empty(max(lti.n_c, 1))
@@ -621,7 +623,7 @@ def simulate_mujoco(
         settings hold ``engine = "mujoco"``, MuJoCo's version and ``wall_s``, the wall time of
         the stepping loop alone.
     """
-    from ballbot.fastsim.linear_controller import reference_vector
+    from ballbot.controllers.base import reference_vector
     from ballbot.models.states import STATE, actuator_signals
     from ballbot.params import DirectDrive
     from ballbot.simulation import Hold, SimResult

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -86,43 +86,3 @@ class Controller(Protocol):
     def signal_units(self) -> dict[str, str]:
         """Unit of each key of :meth:`signals`."""
         ...
-
-
-class ZeroController:
-    """Open loop: constant actuator torques (zero by default).
-
-    Parameters
-    ----------
-    n_outputs : int
-        Number of actuators.
-    dt : float
-        Sample period [s].
-    torques : array_like, shape (n_outputs,), optional
-        The constant torques [N m].
-    design : object, optional
-        The design it was built from (``controller.design``, as every built controller has).
-    """
-
-    def __init__(self, n_outputs: int, dt: float, torques: np.ndarray | None = None, *,
-                 design: Any = None) -> None:
-        self.design = design
-        self.n_outputs = n_outputs
-        self.dt = dt
-        self.torques = np.zeros(n_outputs) if torques is None else np.asarray(torques, float)
-        if self.torques.shape != (n_outputs,):
-            raise ValueError(f"torques must have shape ({n_outputs},)")
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-    def step(self, t: float, measurement: np.ndarray, reference: ReferenceSample) -> np.ndarray:
-        """The constant torques."""
-        return self.torques.copy()
-
-    def signals(self) -> dict[str, float]:
-        """No internal signals."""
-        return {}
-
-    def signal_units(self) -> dict[str, str]:
-        """No internal signals."""
-        return {}

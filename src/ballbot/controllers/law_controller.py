@@ -61,8 +61,8 @@ class LawController:
         self.dt = definition.dt
         self.n_outputs = definition.n_u
         self.runner: LawRunner = definition.instance(params) if runner is None else runner
-        self._units = {name: f.unit for f in definition.signals.fields
-                       for name in f.entry_names()}
+        self._units = {name: unit for f in definition.signals.fields
+                       for name, unit in zip(f.entry_names(), f.entry_units(), strict=True)}
 
     def with_runner(self, runner: LawRunner) -> LawController:
         """The same controller run by another runner (e.g. its C build)."""

@@ -29,9 +29,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ballbot.controllers.base import ReferenceSample
-from ballbot.controllers.discrete import pushes_into_limit, wrap_angle, zoh
+from ballbot.controllers.discrete import zoh
 from ballbot.controllers.lqr import lqr
+from ballbot.controllers.lti import N_R, LinearController, LinearLawController
 from ballbot.drives import pham_motor_torque_matrix
 from ballbot.models.states import IX, N_X, STATE_NAMES, STATE_UNITS
 from ballbot.params import RobotParams
@@ -812,8 +812,84 @@ def published_gain_stability(design: PhamDoubleLoopDesign) -> list[dict[str, Any
     return rows
 
 
-class PhamDoubleLoopController:
+def pham_linear_form(design: PhamDoubleLoopDesign, *, torque_limit: float = math.inf,
+                     anti_windup: bool = True) -> LinearController:
+    """Pham's double loop (eq. 27, 28, 49) as the LTI law's matrices on ``w = [y~; r~]``.
+
+    States ``xc = [x5_yz, x5_xz]``: the inner loops' reference positions [m], the world-frame
+    y and x (a frame pair: the loops act in the heading frame). In the heading frame, per plane
+    ``v = -K [pos - pos_ref, angle, vel - vel_ref, rate, x5 - pos_ref]`` and
+    ``u_virtual = u_f + K_p (v - vel) + K_i (x5 - pos)``; yaw ``tau_z = K_dz (psi_dot -
+    psi_rate_ref) + K_pz wrap(psi - psi_ref)``; motor torques ``T @ [u_x, u_y, tau_z]``;
+    ``x5 += dt v`` unless held: a plane's x5 is held while a clipped motor would be driven
+    further into its limit by that plane's integral term (anti-windup column ``T[:, col] K_i``).
+    The integrators start at the first measured ball position (bumpless start, ``X0``). Signals:
+    the virtual torques ``u_x, u_y, tau_z`` and the outer-loop commands ``v_x, v_y``.
+
+    Parameters
+    ----------
+    design : PhamDoubleLoopDesign
+    torque_limit : float
+        Largest |motor torque| [N m] (``inf``: none).
+    anti_windup : bool
+        Conditional integration (default); False integrates regardless (to show windup).
+    """
+    n_w = N_X + N_R
+    tm = np.asarray(design.motor_torque_matrix, dtype=float)
+    cv = np.zeros((2, 2))
+    dv = np.zeros((2, n_w))
+    cvirt = np.zeros((3, 2))
+    dvirt = np.zeros((3, n_w))
+    u_virtual = np.zeros(3)
+    aw = np.zeros((tm.shape[0], 2))
+    x0 = np.zeros((2, N_X))
+    for j, p in enumerate(design.planes):
+        layout = _PLANES[p.plane]
+        i_pos, i_ang, i_vel, i_rate = p.state_indices
+        a = layout.reference_axis
+        i_pr, i_vr = N_X + a, N_X + 2 + a
+        k = np.asarray(p.K, dtype=float)
+        cv[j, j] = -k[4]
+        dv[j, i_pos] = -k[0]
+        dv[j, i_ang] = -k[1]
+        dv[j, i_vel] = -k[2]
+        dv[j, i_rate] = -k[3]
+        dv[j, i_pr] = k[0] + k[4]
+        dv[j, i_vr] = k[2]
+        col = layout.virtual_column
+        cvirt[col] = p.K_p * cv[j]
+        cvirt[col, j] += p.K_i
+        dvirt[col] = p.K_p * dv[j]
+        dvirt[col, i_vel] -= p.K_p
+        dvirt[col, i_pos] -= p.K_i
+        u_virtual[col] = p.u_f
+        aw[:, j] = tm[:, col] * p.K_i
+        x0[j, i_pos] = 1.0
+    yaw = design.yaw
+    dvirt[2, IX["psi_dot"]] = yaw.K_dz
+    dvirt[2, N_X + 5] = -yaw.K_dz
+    dvirt[2, IX["psi"]] = yaw.K_pz
+    dvirt[2, N_X + 4] = -yaw.K_pz
+    dt = float(design.dt)
+    a_delta = dt * cv
+    # v_x is the x-z plane's command (row 1), v_y the y-z plane's (row 0)
+    return LinearController(
+        dt=dt, A=np.eye(2) + a_delta, B=dt * dv, C=tm @ cvirt, D=tm @ dvirt, u0=tm @ u_virtual,
+        u_max=np.full(tm.shape[0], float(torque_limit)), A_delta=a_delta,
+        anti_windup=aw if anti_windup else None, X0=x0, wrap_yaw=True, yaw_frame=True,
+        frame_pairs=((1, 0),), name="pham-double-loop", state_names=("x5_yz", "x5_xz"),
+        state_units=("m", "m"), held_names=("x5_held_yz", "x5_held_xz"),
+        signal_C=np.vstack([cvirt, cv[[1, 0]]]), signal_D=np.vstack([dvirt, dv[[1, 0]]]),
+        signal_u0=np.concatenate([u_virtual, np.zeros(2)]),
+        signal_names=("u_x", "u_y", "tau_z", "v_x", "v_y"),
+        signal_units=("N m", "N m", "N m", "m/s", "m/s"),
+    )
+
+
+class PhamDoubleLoopController(LinearLawController):
     """Sampled double-loop controller of Pham et al. (implements ``Controller``).
+
+    The LTI law (:mod:`ballbot.controllers.lti`) on :func:`pham_linear_form`'s matrices.
 
     Parameters
     ----------
@@ -844,9 +920,6 @@ class PhamDoubleLoopController:
     Each :meth:`step` evaluates eq. (28), (49) and (27) with the integrators' current values,
     converts ``[u_x, u_y, tau_z]`` to motor torques, clips each to ``torque_limit`` and then
     advances ``x5 += dt v``: exact for the integrator ``x5' = v`` with ``v`` held over the sample.
-    Anti-windup by conditional integration: a plane's ``x5`` is held while a clipped motor would
-    be driven further into its limit by that plane's integral term ``K_i dx5``. The integrators
-    start, after :meth:`reset`, at the first measured ball position (bumpless start).
     """
 
     def __init__(
@@ -857,28 +930,20 @@ class PhamDoubleLoopController:
         torque_limit: float | None = None,
         anti_windup: bool = True,
     ) -> None:
-        self.design = design
-        self.name = "pham-double-loop"
-        self.anti_windup = bool(anti_windup)
-        self.dt = design.dt
-        self.n_outputs = design.n_motors
         if torque_limit is None:
             motor = getattr(robot, "motor", None)
             torque_limit = motor.torque_limit if motor is not None else math.inf
         if not torque_limit > 0.0:
             raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
-        self.torque_limit = float(torque_limit)
-        self._T = np.array(design.motor_torque_matrix)
-        self._x5 = np.zeros(2)
-        self._x5w = np.zeros(2)
-        self._started = False
-        self._signals: dict[str, float] = {}
+        self.anti_windup = bool(anti_windup)
+        super().__init__(pham_linear_form(design, torque_limit=float(torque_limit),
+                                          anti_windup=self.anti_windup), design=design)
 
     @property
     def x5(self) -> np.ndarray:
         """Integrator states [x5_yz, x5_xz] [m]: the y and x reference positions of the inner
         loops, world frame (the loops use them turned into the heading frame)."""
-        return self._x5.copy()
+        return self.state_vector
 
     def reset(self, x5: np.ndarray | Sequence[float] | None = None) -> None:
         """Clear the integrators.
@@ -888,113 +953,9 @@ class PhamDoubleLoopController:
         x5 : array_like, shape (2,), optional
             Start values [x5_yz, x5_xz] [m]; default: the ball position of the next measurement.
         """
-        self._signals = {}
-        if x5 is None:
-            self._x5 = np.zeros(2)
-            self._x5w = np.zeros(2)
-            self._started = False
-            return
-        x5 = np.asarray(x5, dtype=float)
-        if x5.shape != (2,):
-            raise ValueError(f"x5 must have shape (2,), got {x5.shape}")
-        self._x5 = x5.copy()
-        # [x5_yz, x5_xz] are the y and x reference positions, taken in the world frame.
-        self._x5w = np.array([x5[1], x5[0]])
-        self._started = True
-
-    def step(self, t: float, measurement: np.ndarray, reference: ReferenceSample) -> np.ndarray:
-        """Motor torques [N m], shape (n_motors,), to hold for ``dt``.
-
-        Parameters
-        ----------
-        t : float
-            Sample time [s] (unused: the law is time-invariant).
-        measurement : ndarray, shape (10,)
-            Measured state in the order of :data:`ballbot.models.states.STATE_NAMES`.
-        reference : ReferenceSample
-            Desired position, velocity, yaw and yaw rate.
-        """
-        x = np.asarray(measurement, dtype=float)
-        if x.shape != (N_X,):
-            raise ValueError(f"measurement must have shape ({N_X},), got {x.shape}")
-        d = self.design
-        if not self._started:
-            self._x5w = x[[IX["x"], IX["y"]]].copy()
-            self._started = True
-        # The plane loops act in the body's vertical planes, which turn with the yaw: express the
-        # world-frame position, velocity, reference and integrator in the heading frame
-        # Rz(psi)^T (exact at psi = 0, where this is the identity).
-        c, s_ = math.cos(x[IX["psi"]]), math.sin(x[IX["psi"]])
-        rot_t = np.array([[c, s_], [-s_, c]])
-        xh = x.copy()
-        xh[[IX["x"], IX["y"]]] = rot_t @ x[[IX["x"], IX["y"]]]
-        xh[[IX["x_dot"], IX["y_dot"]]] = rot_t @ x[[IX["x_dot"], IX["y_dot"]]]
-        pos_ref = rot_t @ np.asarray(reference.position, dtype=float)
-        vel_ref = rot_t @ np.asarray(reference.velocity, dtype=float)
-        x5h = rot_t @ self._x5w
-        virtual = np.zeros(3)
-        v = np.zeros(2)
-        for j, p in enumerate(d.planes):
-            layout = _PLANES[p.plane]
-            a = layout.reference_axis
-            pos, angle, vel, rate = xh[list(p.state_indices)]
-            pr, vr = pos_ref[a], vel_ref[a]
-            e_a = np.array([pos - pr, angle, vel - vr, rate, x5h[a] - pr])
-            v[j] = -float(p.K @ e_a)
-            virtual[layout.virtual_column] = (
-                p.u_f + p.K_p * (v[j] - vel) + p.K_i * (x5h[a] - pos)
-            )
-        yaw = d.yaw
-        e_psi = wrap_angle(x[IX["psi"]] - reference.yaw)
-        virtual[2] = yaw.K_dz * (x[IX["psi_dot"]] - reference.yaw_rate) + yaw.K_pz * e_psi
-        tau_cmd = self._T @ virtual
-        tau = np.clip(tau_cmd, -self.torque_limit, self.torque_limit)
-        clipped = np.abs(tau_cmd) > self.torque_limit
-        frozen = np.zeros(2, dtype=bool)
-        step_h = np.zeros(2)
-        for j, p in enumerate(d.planes):
-            step = self.dt * v[j]
-            if clipped.any() and self.anti_windup:
-                # change of the motor torques that this plane's x5 increment would cause
-                push = self._T[:, _PLANES[p.plane].virtual_column] * p.K_i * step
-                frozen[j] = pushes_into_limit(push, tau_cmd, clipped)
-            if not frozen[j]:
-                step_h[_PLANES[p.plane].reference_axis] = step
-        self._x5w = self._x5w + rot_t.T @ step_h
-        self._x5 = np.array([self._x5w[1], self._x5w[0]])
-        self._signals = {
-            "u_x": float(virtual[0]),
-            "u_y": float(virtual[1]),
-            "tau_z": float(virtual[2]),
-            "v_x": float(v[1]),
-            "v_y": float(v[0]),
-            "x5_yz": float(self._x5[0]),
-            "x5_xz": float(self._x5[1]),
-            "saturated": float(clipped.any()),
-            "x5_held_yz": float(frozen[0]),
-            "x5_held_xz": float(frozen[1]),
-        }
-        for i, value in enumerate(tau_cmd):
-            self._signals[f"tau_demand_{i + 1}"] = float(value)
-        return tau
-
-    def signals(self) -> dict[str, float]:
-        """Internal signals of the last step.
-
-        ``u_x``, ``u_y``, ``tau_z``: virtual torques; ``v_x``, ``v_y``: outer-loop velocity
-        commands; ``x5_yz``, ``x5_xz``: integrators after the step; ``saturated``: 1 if any
-        motor torque was clipped; ``x5_held_yz``, ``x5_held_xz``: 1 if anti-windup held that
-        integrator; ``tau_demand_i``: motor torques before clipping.
-        """
-        return dict(self._signals)
-
-    def signal_units(self) -> dict[str, str]:
-        """Unit of each key of :meth:`signals`."""
-        units = {"u_x": "N m", "u_y": "N m", "tau_z": "N m", "v_x": "m/s", "v_y": "m/s",
-                 "x5_yz": "m", "x5_xz": "m", "saturated": "1", "x5_held_yz": "1",
-                 "x5_held_xz": "1"}
-        units.update({f"tau_demand_{i + 1}": "N m" for i in range(self.n_outputs)})
-        return units
+        super().reset()
+        if x5 is not None:
+            self.set_state(np.asarray(x5, dtype=float))
 
 
 def _unit(state: str) -> str:

@@ -182,7 +182,7 @@ def _design_none(robot: RobotParams, model: str, kw: dict[str, Any], dt: float) 
 
 
 def _build_none(design: OpenLoopDesign, robot: RobotParams, torque_limit: float | None) -> Any:
-    from ballbot.controllers.base import ZeroController
+    from ballbot.controllers.lti import ZeroController
 
     return ZeroController(len(design.torques), design.dt, design.torques, design=design)
 

@@ -8,6 +8,7 @@ for sampling. Default weights follow Bryson's rule with the maxima of :data:`BRY
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +17,13 @@ import numpy as np
 from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.discrete import zoh
 from ballbot.controllers.lqr import dlqr
-from ballbot.models.states import IX, STATE_NAMES
+from ballbot.controllers.lti import (
+    N_R,
+    LinearController,
+    LinearLawController,
+    reference_selector,
+)
+from ballbot.models.states import IX, N_X, STATE_NAMES
 from ballbot.params import RobotParams
 
 BRYSON_MAXIMA: dict[str, float] = {
@@ -155,56 +162,44 @@ def design_full_lqr(
     )
 
 
-def yaw_aligned_error(error: np.ndarray, psi: float) -> np.ndarray:
-    """The state error with its horizontal position and velocity turned into the yaw frame.
+def lqr_linear_form(design: FullStateLQRDesign, *,
+                    torque_limit: float = math.inf) -> LinearController:
+    """The full-state LQR as the LTI law's matrices: ``u = u0 - K Rz(psi)^T (x - x_ref(r))``.
 
-    The dynamics are invariant under a rotation about the vertical, and the drive torques act in
-    body axes, so a gain designed at psi = 0 applies at any yaw once the world-frame position and
-    velocity errors are expressed in the frame turned by psi (tilts phi, theta already are).
+    Static (no controller state), ``yaw_frame`` on: the horizontal position and velocity errors
+    are turned into the heading frame, so a gain designed at psi = 0 applies at any yaw (the
+    dynamics are invariant under a rotation about the vertical, and the drive torques act in body
+    axes).
+
+    Parameters
+    ----------
+    design : FullStateLQRDesign
+    torque_limit : float
+        Largest |motor torque| [N m] (``inf``: none).
     """
-    c, s = np.cos(psi), np.sin(psi)
-    out = np.array(error, dtype=float)
-    for i, j in ((IX["x"], IX["y"]), (IX["x_dot"], IX["y_dot"])):
-        ex, ey = out[i], out[j]
-        out[i], out[j] = c * ex + s * ey, -s * ex + c * ey
-    return out
+    k = np.asarray(design.K, dtype=float)
+    n_u = k.shape[0]
+    d = np.hstack([-k, k @ reference_selector()])
+    return LinearController(
+        dt=float(design.dt), A=np.zeros((0, 0)), B=np.zeros((0, N_X + N_R)),
+        C=np.zeros((n_u, 0)), D=d, u0=np.asarray(design.u0, dtype=float),
+        u_max=np.full(n_u, float(torque_limit)), A_delta=np.zeros((0, 0)), yaw_frame=True,
+        name="lqr",
+    )
 
 
-class FullStateLQRController:
+class FullStateLQRController(LinearLawController):
     """u = u0 - K e, e the state error in the yaw frame, clipped to the torque limit.
+
+    The LTI law (:mod:`ballbot.controllers.lti`) on :func:`lqr_linear_form`'s matrices.
 
     Parameters
     ----------
     design : FullStateLQRDesign
     torque_limit : float, optional
-        Largest |motor torque| [N m].
+        Largest |motor torque| [N m] (None: none).
     """
 
     def __init__(self, design: FullStateLQRDesign, *, torque_limit: float | None = None) -> None:
-        self.design = design
-        self.dt = design.dt
-        self.n_outputs = design.K.shape[0]
-        self.torque_limit = torque_limit
-        self._last_error_norm = 0.0
-
-    def reset(self) -> None:
-        """The controller is static: nothing to reset."""
-        self._last_error_norm = 0.0
-
-    def step(self, t: float, measurement: np.ndarray, reference: ReferenceSample) -> np.ndarray:
-        """Motor torques [N m] for the measured state and the reference."""
-        x = np.asarray(measurement, dtype=float)
-        error = yaw_aligned_error(x - reference_state(reference), float(x[IX["psi"]]))
-        u = self.design.u0 - self.design.K @ error
-        self._last_error_norm = float(np.linalg.norm(error))
-        if self.torque_limit is not None:
-            u = np.clip(u, -self.torque_limit, self.torque_limit)
-        return u
-
-    def signals(self) -> dict[str, float]:
-        """The norm of the state error at the last step."""
-        return {"state_error_norm": self._last_error_norm}
-
-    def signal_units(self) -> dict[str, str]:
-        """Units of :meth:`signals` (mixed SI units: a norm over m, rad, m/s, rad/s)."""
-        return {"state_error_norm": "SI"}
+        limit = math.inf if torque_limit is None else float(torque_limit)
+        super().__init__(lqr_linear_form(design, torque_limit=limit), design=design)

@@ -42,11 +42,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ballbot.controllers.base import ReferenceSample
-from ballbot.controllers.discrete import pushes_into_limit, wrap_angle, zoh
+from ballbot.controllers.discrete import zoh
 from ballbot.controllers.lqr import lqr
+from ballbot.controllers.lti import N_R, LinearController, LinearLawController, reference_selector
 from ballbot.controllers.registry import ControllerKind, register
-from ballbot.controllers.state_feedback import reference_state, yaw_aligned_error
 from ballbot.errors import BallbotInputError
 from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
@@ -680,13 +679,62 @@ def design_zhou_multiloop(
                    plant_eigenvalues_sampled=_frozen(e_d), notes=tuple(notes))
 
 
-class ZhouMultiLoopController:
-    """Sampled multi-loop controller of Zhou & Hong (implements ``Controller``).
+def zhou_linear_form(design: ZhouMultiLoopDesign, *, torque_limit: float = math.inf,
+                     anti_windup: bool = True) -> LinearController:
+    """Zhou & Hong's multi-loop controller (LQR per subsystem plus PI) as the LTI law's matrices.
+
+    With the state error ``e = x - x_ref(r)`` (yaw wrapped, horizontal errors in the yaw frame:
+    ``wrap_yaw`` and ``yaw_frame``), subsystem ``k``'s error ``P_k e``, its position angle error
+    ``eps_k = -(P_k e)[p_k]`` and integrator ``w_k``: ``u = T @ [F_k P_k e + s_k K_I,k w_k]``
+    (``F = -K - s K_P c``, so ``F e = -K e + s K_P eps``), ``w_k += dt eps_k`` unless the
+    increment would push a clipped motor further into its limit (conditional integration: the
+    anti-windup column ``T[:, k] s_k K_I,k``). States ``xc = [w_x, w_y, w_z]`` [rad s]; signals
+    Zhou's input combinations ``u_x, u_y, u_z`` and the PI errors ``eps_k``.
 
     Parameters
     ----------
     design : ZhouMultiLoopDesign
-        From :func:`design_zhou_multiloop`.
+    torque_limit : float
+        Largest |motor torque| [N m] (``inf``: none).
+    anti_windup : bool
+        Conditional integration (default); False integrates regardless.
+    """
+    n_w = N_X + N_R
+    err = np.hstack([np.eye(N_X), -reference_selector()])  # e = err @ w
+    tm = np.asarray(design.input_matrix, dtype=float)
+    n_l = len(design.loops)
+    dv = np.zeros((n_l, n_w))
+    cv = np.zeros((n_l, n_l))
+    b = np.zeros((n_l, n_w))
+    for k, (lp, pmap) in enumerate(zip(design.loops, design.state_maps, strict=True)):
+        pe = np.asarray(pmap, dtype=float) @ err
+        dv[k] = np.asarray(lp.state_gain, dtype=float) @ pe
+        cv[k, k] = lp.pi_sign * lp.K_I
+        b[k] = -float(design.dt) * pe[lp.position_index]
+    aw = tm * np.diag(cv)[None, :]
+    names = tuple(lp.loop for lp in design.loops)
+    return LinearController(
+        dt=float(design.dt), A=np.eye(n_l), B=b, C=tm @ cv, D=tm @ dv,
+        u0=np.zeros(tm.shape[0]), u_max=np.full(tm.shape[0], float(torque_limit)),
+        A_delta=np.zeros((n_l, n_l)), anti_windup=aw if anti_windup else None,
+        wrap_yaw=True, yaw_frame=True, name="zhou-multiloop",
+        state_names=tuple(f"w_{k}" for k in names), state_units=("rad s",) * n_l,
+        held_names=tuple(f"w_held_{k}" for k in names),
+        signal_C=np.vstack([cv, np.zeros((n_l, n_l))]),
+        signal_D=np.vstack([dv, b / float(design.dt)]),
+        signal_names=tuple(f"u_{k}" for k in names) + tuple(f"eps_{k}" for k in names),
+        signal_units=("N m",) * n_l + ("rad",) * n_l,
+    )
+
+
+class ZhouMultiLoopController(LinearLawController):
+    """Zhou & Hong's multi-loop controller (implements ``Controller``).
+
+    The LTI law (:mod:`ballbot.controllers.lti`) on :func:`zhou_linear_form`'s matrices.
+
+    Parameters
+    ----------
+    design : ZhouMultiLoopDesign
     robot : RobotParams, optional
         Gives the default torque limit (``robot.motor.torque_limit``).
     torque_limit : float, optional
@@ -694,126 +742,29 @@ class ZhouMultiLoopController:
         for none.
     anti_windup : bool
         Hold the integrators while saturated (default); False integrates regardless.
-
-    Attributes
-    ----------
-    dt : float
-        Sample period [s] (the design's).
-    n_outputs : int
-        Number of motor torques (3).
-    name : str
-        ``"zhou-multiloop"``.
-    torque_limit : float
-        Largest |motor torque| [N m] (``inf`` for none).
-
-    Notes
-    -----
-    Each :meth:`step` forms the state error ``x - x_ref`` (position and velocity from the
-    reference, yaw wrapped, horizontal errors turned into the yaw frame as in
-    :func:`ballbot.controllers.state_feedback.yaw_aligned_error`), maps it to each subsystem's
-    coordinates, evaluates ``u_k = -K_k e_k + s_k (K_P eps_k + K_I w_k)``, converts to motor
-    torques ``T @ [u_x, u_y, u_z]``, clips them, and then advances ``w_k += dt eps_k`` unless
-    the increment would push a clipped motor further into its limit (conditional integration).
     """
 
     def __init__(self, design: ZhouMultiLoopDesign, robot: RobotParams | None = None, *,
                  torque_limit: float | None = None, anti_windup: bool = True) -> None:
-        self.design = design
-        self.name = "zhou-multiloop"
-        self.anti_windup = bool(anti_windup)
-        self.dt = design.dt
-        self.n_outputs = design.n_motors
         if torque_limit is None:
             motor = getattr(robot, "motor", None)
             torque_limit = motor.torque_limit if motor is not None else math.inf
         if not torque_limit > 0.0:
             raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
-        self.torque_limit = float(torque_limit)
-        self._T = np.array(design.input_matrix)
-        self._P = [np.array(P) for P in design.state_maps]
-        self._F = [lp.state_gain for lp in design.loops]
-        self._w = np.zeros(3)
-        self._signals: dict[str, float] = {}
+        self.anti_windup = bool(anti_windup)
+        super().__init__(zhou_linear_form(design, torque_limit=float(torque_limit),
+                                          anti_windup=self.anti_windup), design=design)
 
     @property
     def integrators(self) -> np.ndarray:
         """Integrator states [w_x, w_y, w_z] [rad s]."""
-        return self._w.copy()
+        return self.state_vector
 
     def reset(self, integrators: np.ndarray | Sequence[float] | None = None) -> None:
         """Clear the integrators (or set them to ``integrators`` [rad s], shape (3,))."""
-        self._signals = {}
-        if integrators is None:
-            self._w = np.zeros(3)
-            return
-        w = np.asarray(integrators, dtype=float)
-        if w.shape != (3,):
-            raise ValueError(f"integrators must have shape (3,), got {w.shape}")
-        self._w = w.copy()
-
-    def step(self, t: float, measurement: np.ndarray, reference: ReferenceSample) -> np.ndarray:
-        """Motor torques [N m], shape (3,), to hold for ``dt``.
-
-        Parameters
-        ----------
-        t : float
-            Sample time [s] (unused: the law is time-invariant).
-        measurement : ndarray, shape (10,)
-            Measured state in the order of :data:`ballbot.models.states.STATE_NAMES`.
-        reference : ReferenceSample
-            Desired position, velocity, yaw and yaw rate.
-        """
-        x = np.asarray(measurement, dtype=float)
-        if x.shape != (N_X,):
-            raise ValueError(f"measurement must have shape ({N_X},), got {x.shape}")
-        err = x - reference_state(reference)
-        err[IX["psi"]] = wrap_angle(err[IX["psi"]])
-        err = yaw_aligned_error(err, float(x[IX["psi"]]))
-        v = np.zeros(3)
-        eps = np.zeros(3)
-        for j, lp in enumerate(self.design.loops):
-            e = self._P[j] @ err
-            eps[j] = -e[lp.position_index]
-            # F = -K - s K_P c, so F e = -K e + s K_P eps
-            v[j] = float(self._F[j] @ e) + lp.pi_sign * lp.K_I * self._w[j]
-        tau_cmd = self._T @ v
-        tau = np.clip(tau_cmd, -self.torque_limit, self.torque_limit)
-        clipped = np.abs(tau_cmd) > self.torque_limit
-        held = np.zeros(3, dtype=bool)
-        for j, lp in enumerate(self.design.loops):
-            dw = self.dt * eps[j]
-            if clipped.any() and self.anti_windup:
-                push = self._T[:, j] * lp.pi_sign * lp.K_I * dw
-                held[j] = pushes_into_limit(push, tau_cmd, clipped)
-            if not held[j]:
-                self._w[j] += dw
-        self._signals = {"u_x": float(v[0]), "u_y": float(v[1]), "u_z": float(v[2])}
-        for j, k in enumerate(LOOPS):
-            self._signals[f"eps_{k}"] = float(eps[j])
-            self._signals[f"w_{k}"] = float(self._w[j])
-            self._signals[f"w_held_{k}"] = float(held[j])
-        self._signals["saturated"] = float(clipped.any())
-        for i, value in enumerate(tau_cmd):
-            self._signals[f"tau_demand_{i + 1}"] = float(value)
-        return tau
-
-    def signals(self) -> dict[str, float]:
-        """Internal signals of the last step.
-
-        ``u_x``, ``u_y``, ``u_z``: Zhou's input combinations; ``eps_k``: PI errors
-        (position-angle reference minus measurement); ``w_k``: integrators after the step;
-        ``w_held_k``: 1 if anti-windup held that integrator; ``saturated``: 1 if any motor
-        torque was clipped; ``tau_demand_i``: motor torques before clipping.
-        """
-        return dict(self._signals)
-
-    def signal_units(self) -> dict[str, str]:
-        """Unit of each key of :meth:`signals`."""
-        units = {"u_x": "N m", "u_y": "N m", "u_z": "N m", "saturated": "1"}
-        for k in LOOPS:
-            units |= {f"eps_{k}": "rad", f"w_{k}": "rad s", f"w_held_{k}": "1"}
-        units.update({f"tau_demand_{i + 1}": "N m" for i in range(self.n_outputs)})
-        return units
+        super().reset()
+        if integrators is not None:
+            self.set_state(np.asarray(integrators, dtype=float))
 
 
 # --- registry ---------------------------------------------------------------------------------

@@ -31,13 +31,9 @@ from ballbot.fastsim.compiled import (
 )
 from ballbot.fastsim.linear_controller import (
     LinearController,
-    LinearControllerRunner,
     NotLinearError,
-    lqr_linear_form,
-    pham_linear_form,
-    register_linear_form,
+    kernel_arrays,
     to_linear_controller,
-    zhou_linear_form,
 )
 from ballbot.fastsim.lotfiani import LotfianiForm, to_lotfiani_form
 
@@ -48,14 +44,11 @@ __all__ = [
     "BatchResult",
     "FastPathUnavailable",
     "LinearController",
-    "LinearControllerRunner",
     "LotfianiForm",
     "NotLinearError",
+    "kernel_arrays",
     "kernel_source",
     "load_kernel",
-    "lqr_linear_form",
-    "pham_linear_form",
-    "register_linear_form",
     "register_sweep_backend",
     "require_numba",
     "simulate_batch",
@@ -63,7 +56,6 @@ __all__ = [
     "sweep_backend",
     "to_linear_controller",
     "to_lotfiani_form",
-    "zhou_linear_form",
 ]
 
 

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ballbot.controllers.base import reference_vector
 from ballbot.errors import BallbotInputError
 from ballbot.fastsim.compiled import (
     LANES,
@@ -48,7 +49,7 @@ from ballbot.fastsim.compiled import (
 from ballbot.fastsim.linear_controller import (
     N_R,
     LinearController,
-    reference_vector,
+    kernel_arrays,
     to_linear_controller,
 )
 from ballbot.fastsim.lotfiani import FIELDS as LOTFIANI_FIELDS
@@ -383,7 +384,7 @@ def _controller_arrays(ctrls: list[LinearController], n_u: int) -> dict[str, np.
     if first.n_u != n_u:
         raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
                                 "inputs")
-    parts = [c.arrays() for c in ctrls]
+    parts = [kernel_arrays(c) for c in ctrls]
     out = {k: np.ascontiguousarray(np.stack([p[k] for p in parts])) for k in parts[0]}
     out["lf"] = np.zeros((len(ctrls), 0))
     out["lfp"] = np.zeros((len(ctrls), 0))

@@ -50,6 +50,8 @@ class Field:
     names : tuple of str
         Names of the entries of a one-dimensional field (signals: ``x5_yz``), or empty for
         ``name_1``, ``name_2``...
+    units : tuple of str
+        Units of the entries, where they differ (else empty: every entry has ``unit``).
     """
 
     name: str
@@ -58,6 +60,7 @@ class Field:
     doc: str = ""
     dtype: str = "real"
     names: tuple[str, ...] = ()
+    units: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier() or self.name.startswith("_"):
@@ -72,6 +75,14 @@ class Field:
         if names and (len(shape) != 1 or len(names) != shape[0]):
             raise ValueError(f"field {self.name}: {len(names)} entry names for shape {shape}")
         object.__setattr__(self, "names", names)
+        units = tuple(self.units)
+        if units and (len(shape) != 1 or len(units) != shape[0]):
+            raise ValueError(f"field {self.name}: {len(units)} entry units for shape {shape}")
+        object.__setattr__(self, "units", units)
+
+    def entry_units(self) -> tuple[str, ...]:
+        """A unit per entry (:attr:`units`, else :attr:`unit` for each)."""
+        return self.units if self.units else (self.unit,) * self.size
 
     def entry_names(self) -> tuple[str, ...]:
         """A name per entry: :attr:`names`, else ``name`` (size 1) or ``name_1``, ..."""

@@ -8,6 +8,7 @@ meaning and the record layouts are in :mod:`ballbot.controllers.lti`. Per sample
     xh       = the controller state, its frame pairs turned into the heading frame
     u_cmd    = u0 + C xh + D w                 (o.demand)
     u        = clip(u_cmd, -u_max, u_max)
+    z        = z0 + Cz xh + Dz w               (o.z: named signal outputs)
     dxh      = A_delta xh + B w, entry j held at 0 where a clipped output i would be driven
                further into its limit: sign(u_cmd_i) AW[i, j] dxh_j > 0
     xc      += dxh, its frame pairs turned back into the world frame
@@ -88,6 +89,13 @@ def step(p: Params, s: State, w: Work, y: Measurement, r: Reference, u: Command,
         u[i] = clip(acc, -p.u_max[i], p.u_max[i])
         if abs(acc) > p.u_max[i]:
             saturated = 1.0
+    for i in range(o.z.shape[0]):
+        acc = p.z0[i]
+        for j in range(n_c):
+            acc += p.Cz[i, j] * w.xh[j]
+        for j in range(n_w):
+            acc += p.Dz[i, j] * w.w[j]
+        o.z[i] = acc
     for j in range(n_c):
         acc = 0.0
         for k in range(n_c):
@@ -95,14 +103,14 @@ def step(p: Params, s: State, w: Work, y: Measurement, r: Reference, u: Command,
         for k in range(n_w):
             acc += p.B[j, k] * w.w[k]
         w.dx[j] = acc
+        o.held[j] = 0.0
     if p.anti_windup != 0 and saturated != 0.0:
         for j in range(n_c):
-            held = 0
             for i in range(n_u):
                 if abs(o.demand[i]) > p.u_max[i] and \
                         sign(o.demand[i]) * p.AW[i, j] * w.dx[j] > 0.0:
-                    held = 1
-            if held != 0:
+                    o.held[j] = 1.0
+            if o.held[j] != 0.0:
                 w.dx[j] = 0.0
     if p.yaw_frame != 0:
         for k in range(p.pairs.shape[0]):
