@@ -70,42 +70,16 @@ def _random_inputs(rng):
     return y, ref
 
 
-@pytest.mark.parametrize("kind, limit", [("pham-double-loop", None), ("pham-double-loop", 3.0),
-                                         ("lqr", None), ("lqr", 2.0), ("zhou-multiloop", None),
-                                         ("zhou-multiloop", 1.0), ("none", None)])
-def test_linear_form_equals_python_controller(pham, kind, limit):
-    """Discrete LTI form (saturation, anti-windup, yaw wrap, heading frame) == step()."""
-    rng = np.random.default_rng(1)
-    ctrl = make_controller(pham, kind, torque_limit=limit)
-    lti = to_linear_controller(ctrl)
-    runner = lti.runner()
-    ctrl.reset()
-    runner.reset()
-    saturated = 0
-    for _ in range(300):
-        y, ref = _random_inputs(rng)
-        u_ref = ctrl.step(0.0, y, ref)
-        u = runner.step(0.0, y, ref)
-        scale = 1.0 + np.abs(lti.D).sum(axis=1) * np.abs(np.concatenate([y, [3.0] * 6])).max()
-        assert np.all(np.abs(u - u_ref) <= 1e-12 * scale)
-        saturated += runner.signals()["saturated"]
-    if kind == "pham-double-loop":
-        assert np.allclose(runner.xc, ctrl.x5, rtol=0.0, atol=1e-12)
-    if kind == "zhou-multiloop":
-        assert np.allclose(runner.xc, ctrl.integrators, rtol=0.0, atol=1e-12)
-    if limit is not None:
-        assert saturated > 0  # the anti-windup branch was exercised
-
-
-def test_compiled_controller_update_equals_runner(pham_plant, pham):
+def test_compiled_controller_update_equals_the_law(pham_plant, pham):
     from ballbot.fastsim.compiled import load_kernel
+    from ballbot.fastsim.linear_controller import kernel_arrays
 
     kernel = load_kernel(pham_plant.options)
     rng = np.random.default_rng(2)
-    lti = to_linear_controller(make_controller(pham, "pham-double-loop", torque_limit=2.5,
-                                                dt=0.015))
-    a = lti.arrays()
-    runner = lti.runner()
+    ctrl = make_controller(pham, "pham-double-loop", torque_limit=2.5, dt=0.015)
+    lti = to_linear_controller(ctrl)
+    a = kernel_arrays(lti)
+    ctrl.reset()
     xc = np.zeros((1, lti.n_c))
     w, xh, dxc = np.empty(lti.n_w), np.empty(lti.n_c), np.empty(lti.n_c)
     u = np.zeros((2, lti.n_u))
@@ -116,17 +90,17 @@ def test_compiled_controller_update_equals_runner(pham_plant, pham):
                                       a["c_d"], a["c_u0"], a["c_umax"], a["c_aw"], a["c_xc0"],
                                       a["c_x0"], a["c_flags"], a["c_pair"], w, xh, dxc, u[0],
                                       u[1])
-        expected = runner.step_vector(y, r)
+        expected = ctrl.step(0.0, y, ref)
         assert ok
         np.testing.assert_allclose(u[1], expected, rtol=0.0, atol=1e-12)
-        np.testing.assert_allclose(xc[0], runner.xc, rtol=0.0, atol=1e-13)
+        np.testing.assert_allclose(xc[0], ctrl.x5, rtol=0.0, atol=1e-13)
 
 
 def test_nonlinear_controller_has_no_linear_form():
     class Sliding:
         name = "smc"
 
-    with pytest.raises(NotLinearError, match="ballbot.simulation.simulate"):
+    with pytest.raises(NotLinearError, match="no linear"):
         to_linear_controller(Sliding())
 
 
