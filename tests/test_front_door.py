@@ -113,7 +113,7 @@ def test_design_and_make_controller_agree(pham):
     alone = bb.design(pham, "lqr", model="planar", dt=0.02)
     assert ctrl.dt == 0.02
     assert np.array_equal(ctrl.design.K, alone.K)
-    assert ctrl.torque_limit is None                     # no motor section: no limit
+    assert ctrl.torque_limit == np.inf                   # no motor section: no limit
     none = bb.make_controller(pham, "none")
     assert none.design.to_dict()["sample_time_s"] == none.dt
 

@@ -83,7 +83,8 @@ def choose_backend(scenario: Any, backend: str = AUTO, *, design: Any = None) ->
 
 
 def simulate_scenario(scenario: Any, *, backend: str = AUTO, design_robot: Any = None,
-                      notify: Callable[[str], None] | None = None) -> tuple[Any, BackendChoice]:
+                      notify: Callable[[str], None] | None = None,
+                      controller_c: Any = None) -> tuple[Any, BackendChoice]:
     """Simulate a scenario with the chosen simulator.
 
     Parameters
@@ -96,6 +97,9 @@ def simulate_scenario(scenario: Any, *, backend: str = AUTO, design_robot: Any =
         :func:`ballbot.scenarios.run_scenario`).
     notify : callable, optional
         Called with :data:`COMPILING` before a run that compiles the compiled loop first.
+    controller_c : str or Path, optional
+        A folder written by ``ballbot export-c``: its C build runs in place of the Python
+        controller (software in the loop), in the Python loop.
 
     Returns
     -------
@@ -108,6 +112,14 @@ def simulate_scenario(scenario: Any, *, backend: str = AUTO, design_robot: Any =
     from ballbot.scenarios import run_scenario
 
     design = None if design_robot is None else replace(scenario, robot=design_robot)
+    if controller_c is not None:
+        if backend == FAST:
+            raise BallbotInputError("--controller-c runs the C build in the Python loop: leave "
+                                    "out '--backend fast'")
+        choice = BackendChoice(REFERENCE, f"the Python loop, with the C build in {controller_c} "
+                                          "as the controller (software in the loop)")
+        return run_scenario(scenario, design_robot=design_robot,
+                            controller_c=controller_c), choice
     choice = choose_backend(scenario, backend, design=design)
     if choice.name == REFERENCE:
         return run_scenario(scenario, design_robot=design_robot), choice

@@ -218,7 +218,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.model:
             scenario = scenario.with_model(args.model)
             changes.append(f"--model {args.model}")
-        result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say)
+        result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say,
+                                           controller_c=args.controller_c)
         summary, _ = run_and_write(scenario, Path(args.out), plots=plots, result=result,
                                    extra_summary={"backend": choice.name,
                                                   "backend_note": choice.note,
@@ -227,6 +228,50 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"ballbot: warning: {warning}", file=sys.stderr)
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
+
+
+def cmd_export_c(args: argparse.Namespace) -> None:
+    """Write a scenario's (or a robot's) controller as a C99 library."""
+    from ballbot.targets.sil import export_c
+
+    if args.scenario is not None:
+        if args.params or args.sample_time or args.torque_limit:
+            raise BallbotInputError("--params, --sample-time and --torque-limit are for an "
+                                    "export without a scenario: change a scenario with --set")
+        from ballbot.overrides import load_scenario_with
+        from ballbot.scenarios import scenario_controller
+
+        scenario, changes = load_scenario_with(args.scenario, robot=args.robot,
+                                               controller=args.controller, sets=args.set)
+        controller = scenario_controller(scenario)
+        title = f"{scenario.controller} for {scenario.robot.name} (scenario {scenario.name})"
+        details = {"scenario": scenario.name, "robot": scenario.robot.name,
+                   "changes": ", ".join(changes) or "none"}
+    else:
+        if args.robot is None or args.controller is None:
+            raise BallbotInputError("give a scenario, or --robot and --controller")
+        if args.set:
+            raise BallbotInputError("--set changes a scenario: give one, or use --params")
+        from ballbot.controllers.registry import make_controller
+        from ballbot.robotfile import load_robot
+
+        robot = load_robot(args.robot)
+        params = None
+        if args.params:
+            from ballbot.yamlfields import load_yaml_mapping
+
+            params = load_yaml_mapping(args.params)
+        controller = make_controller(robot, args.controller, params=params,
+                                     dt=args.sample_time, torque_limit=args.torque_limit,
+                                     source=args.params or "<parameters>")
+        title = f"{args.controller} for {robot.name}"
+        details = {"robot": robot.name}
+    details["exported by"] = f"ballbot {version()}"
+    real = "float" if args.float else "double"
+    written = export_c(controller, args.out, real=real, prefix=args.prefix, title=title,
+                       details=details)
+    print(f"wrote {', '.join(p.name for p in written)} into {args.out} ({real}, sample "
+          f"period {controller.dt:g} s): see its README.md")
 
 
 def cmd_new(args: argparse.Namespace) -> None:
@@ -498,7 +543,38 @@ def build_parser() -> argparse.ArgumentParser:
                         "'ballbot[fast]'; 3d model, controllers with a compiled form, no "
                         "actuators: section), reference (the Python loop) or auto (default: "
                         "fast where it applies, else reference); summary.json says which ran")
+    p.add_argument("--controller-c", default=None, metavar="DIR",
+                   help="software in the loop: compile the C library that 'ballbot export-c' "
+                        "wrote into DIR (needs a C compiler) and run it in place of the "
+                        "scenario's Python controller (the Python loop)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p = add("export-c", cmd_export_c, "write a controller as a self-contained C99 library "
+            "(header, source, README): for a scenario, or for --robot and --controller",
+            fmt=False)
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="built-in scenario name or scenario file whose controller to export "
+                        "(or leave out and give --robot and --controller)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (created; other files in it are left alone)")
+    p.add_argument("--robot", default=None, metavar="ROBOT",
+                   help="built-in robot name or robot file (replaces a scenario's robot)")
+    p.add_argument("--controller", default=None, metavar="KIND",
+                   help="controller kind (see 'ballbot controllers'); instead of a scenario's")
+    p.add_argument("--params", default=None, metavar="FILE",
+                   help="YAML file of controller parameters, as under controller.params "
+                        "(without a scenario)")
+    p.add_argument("--sample-time", type=_positive_float, default=None, metavar="S",
+                   help="controller sample period in s (without a scenario; default: the "
+                        "controller's own)")
+    p.add_argument("--torque-limit", type=_positive_float, default=None, metavar="NM",
+                   help="motor torque limit in N m (without a scenario; default: the robot "
+                        "motor's, else none)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one field of the scenario file first (as for simulate)")
+    p.add_argument("--float", action="store_true",
+                   help="single precision (float) instead of double")
+    p.add_argument("--prefix", default="ballbot_controller",
+                   help="file stem and C identifier prefix (default: ballbot_controller)")
     p = add("new", cmd_new, "write an editable robot or scenario file, a copy of a built-in one "
             "(or of a file) with its comments and source", fmt=False)
     p.add_argument("kind", choices=("robot", "scenario"), help="robot or scenario")

@@ -450,7 +450,7 @@ def scenario_controller(scenario: Scenario) -> Any:
 
 
 def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams | None = None,
-                 **overrides: Any) -> Any:
+                 controller_c: str | Path | None = None, **overrides: Any) -> Any:
     """Simulate a scenario and return its ``SimResult``.
 
     Parameters
@@ -464,6 +464,10 @@ def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams |
         designed for the nominal robot running on a perturbed one. The rest of the design
         (kind, parameters, design model, sample time) comes from ``scenario``; its torque
         limit is the scenario's, else the design robot's motor's.
+    controller_c : str or Path, optional
+        A folder written by ``ballbot export-c`` for this scenario: its C build, compiled with
+        the system C compiler, runs in place of the Python controller (software in the loop,
+        :func:`ballbot.targets.sil.load_c_controller`).
     **overrides
         Keyword arguments passed on to :func:`ballbot.simulation.simulate` (e.g. ``rtol``).
     """
@@ -474,6 +478,10 @@ def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams |
     plant = make_plant(scenario.robot, scenario.model)
     design = scenario if design_robot is None else replace(scenario, robot=design_robot)
     controller = scenario_controller(design)
+    if controller_c is not None:
+        from ballbot.targets.sil import load_c_controller
+
+        controller = load_c_controller(controller_c, controller)
     kwargs: dict[str, Any] = dict(
         x0=scenario.x0, t_final=scenario.duration, reference=scenario.reference,
         disturbances=scenario.disturbances, torque_limit=effective_torque_limit(scenario),
