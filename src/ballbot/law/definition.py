@@ -221,12 +221,17 @@ class LawInstance:
         self.signals = definition.signals.make()
         self._step = definition.entry("step")
         self._reset = definition.entry("reset")
-        self._u = np.zeros(definition.n_u)
+        # The functions run on memoryviews of the records' arrays: an entry read from one is a
+        # Python float (from a NumPy array, a NumPy scalar, whose arithmetic costs about twice
+        # as much); the arrays themselves stay the records' (a write through either is seen
+        # by both).
+        self._views = tuple(_views(rec) for rec in (params, self.state, self.work,
+                                                   self.signals))
         self.reset()
 
     def reset(self) -> None:
         """Put the state where a run starts."""
-        self._reset(self.params, self.state)
+        self._reset(self._views[0], self._views[1])
 
     def step(self, y: np.ndarray, r: np.ndarray) -> np.ndarray:
         """One sample: the command, shape (n_u,), for measurement ``y`` and reference ``r``."""
@@ -237,12 +242,18 @@ class LawInstance:
             raise ValueError(f"{d.name}: y must have shape ({d.n_y},) and r ({d.n_r},), got "
                              f"{y.shape} and {r.shape}")
         u = np.zeros(d.n_u)
-        self._step(self.params, self.state, self.work, y, r, u, self.signals)
+        p, st, w, o = self._views
+        self._step(p, st, w, memoryview(y), memoryview(r), memoryview(u), o)
         return u
 
     def signal_values(self) -> dict[str, float]:
         """The signals of the last step, one float per entry (``name`` or ``name_i``)."""
         return record_values(self.definition.signals, self.signals)
+
+
+def _views(record: Any) -> Any:
+    """The record with each array field as a memoryview of the same memory."""
+    return type(record)(*(memoryview(v) if isinstance(v, np.ndarray) else v for v in record))
 
 
 def record_values(layout: Layout, record: Any) -> dict[str, float]:
