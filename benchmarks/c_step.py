@@ -59,7 +59,8 @@ int main(int argc, char **argv) {
     ballbot_controller_measurement m;
     ballbot_controller_reference r;
     ballbot_controller_command c;
-    ballbot_controller_real *mv = (ballbot_controller_real *)&m, *rv = (ballbot_controller_real *)&r;
+    typedef ballbot_controller_real real;
+    real *mv = (real *)&m, *rv = (real *)&r;
     double sink = 0.0, overhead;
     if (n > N_MAX) n = N_MAX;
     for (i = 0; i < BALLBOT_CONTROLLER_N_MEASUREMENT; ++i) mv[i] = 0;
@@ -68,14 +69,15 @@ int main(int argc, char **argv) {
     for (k = 0; k < n; ++k) {
         for (i = 0; i < BALLBOT_CONTROLLER_N_MEASUREMENT; ++i) {
             s = s * 6364136223846793005UL + 1442695040888963407UL;
-            mv[i] = (ballbot_controller_real)(0.999 * mv[i] + 1e-3 * ((double)(s >> 11) / 9007199254740992.0 - 0.5));
+            mv[i] = (real)(0.999 * mv[i]
+                           + 1e-3 * ((double)(s >> 11) / 9007199254740992.0 - 0.5));
         }
         {
             double t0 = now_ns();
             ballbot_controller_step(&m, &r, &c);
             times[k] = now_ns() - t0;
         }
-        sink += *(ballbot_controller_real *)&c;
+        sink += *(real *)&c;
     }
     qsort(times, (size_t)n, sizeof(double), cmp);
     {
