@@ -44,11 +44,11 @@ FLOAT_BOUND = 1e-4
 DOUBLE_RTOL = 1e-12
 
 
-def _exportable(name: str) -> bool:
-    return not load_scenario(name).controller.startswith("lotfiani")
-
-
-SCENARIOS = [n for n in builtin_scenario_names() if _exportable(n)]
+SCENARIOS = builtin_scenario_names()  # every built-in controller exports
+# One scenario per controller kind and feature for the default run (planar and 3D plants,
+# sensors with noise, computation delay, motor drivers); every one, whole, under slow.
+QUICK = ("pham-transfer-step", "pham-exp-line", "pham-exp-kick", "zhou-square",
+         "lotfiani-line-ctm", "lotfiani-circle-smc")
 
 
 def _random_inputs(rng):
@@ -146,11 +146,11 @@ def _sil_checks(name: str, duration: float, tmp_path: Path) -> None:
     assert np.max(np.abs(u_f - u_d)) <= FLOAT_BOUND * np.max(np.abs(u_d))
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
+@pytest.mark.parametrize("name", QUICK)
 def test_sil_equals_python_controller_short(name, tmp_path):
-    """Every built-in scenario whose controller exports, its first 1.5 s (the full runs are
-    the slow test below)."""
-    _sil_checks(name, 1.5, tmp_path)
+    """A scenario per controller kind and feature, its first 0.6 s (every built-in scenario,
+    whole, is the slow test below)."""
+    _sil_checks(name, 0.6, tmp_path)
 
 
 @pytest.mark.slow

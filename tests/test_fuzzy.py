@@ -16,22 +16,49 @@ from hypothesis import strategies as st
 
 from ballbot.controllers.fuzzy import (
     INPUT_LABELS,
+    INPUT_PEAKS,
     OUTPUT_CENTRES,
     OUTPUT_LABELS,
     RULE_TABLE,
     FuzzyPlanner,
-    _memberships_fast,
     input_memberships,
-    trapezoidal,
-    triangular,
 )
 
 UNIT = FuzzyPlanner(error_scale=1.0, rate_scale=1.0, output_limit=1.0)
 finite = st.floats(min_value=-50.0, max_value=50.0, allow_nan=False)
 
 
+# The sets as docs/controller-lotfiani.md defines them (triangles and shoulders): the reference
+# the law's memberships (ballbot.controllers.laws.fuzzy.memberships) are checked against.
+def triangular(x, a, b, c):
+    """0 at ``a``, 1 at ``b``, 0 at ``c``."""
+    x = np.asarray(x, dtype=float)
+    return np.clip(np.minimum((x - a) / (b - a), (c - x) / (c - b)), 0.0, 1.0)
+
+
+def trapezoidal(x, a, b, c, d):
+    """Rises on [a, b], 1 on [b, c], falls on [c, d]; an infinite pair is a flat shoulder."""
+    x = np.asarray(x, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rise = np.ones_like(x) if math.isinf(a) else (x - a) / (b - a)
+        fall = np.ones_like(x) if math.isinf(d) else (d - x) / (d - c)
+    return np.where(np.isnan(x), np.nan, np.clip(np.minimum(rise, fall), 0.0, 1.0))
+
+
+def documented_memberships(z):
+    p = INPUT_PEAKS
+    return np.stack([
+        trapezoidal(z, -math.inf, -math.inf, p[0], p[1]),
+        triangular(z, p[0], p[1], p[2]),
+        triangular(z, p[1], p[2], p[3]),
+        triangular(z, p[2], p[3], p[4]),
+        trapezoidal(z, p[3], p[4], math.inf, math.inf),
+    ], axis=-1)
+
+
 def test_triangular_and_trapezoidal_values():
-    # Definitions: 0 at the feet, 1 at the peak, linear between; shoulders flat at 1.
+    # The reference sets of this file: 0 at the feet, 1 at the peak, linear between; shoulders
+    # flat at 1.
     x = np.array([-1.0, 0.0, 0.25, 0.5, 1.0, 2.0])
     np.testing.assert_allclose(triangular(x, 0.0, 0.5, 1.0), [0, 0, 0.5, 1, 0, 0], atol=0)
     np.testing.assert_allclose(trapezoidal(x, -math.inf, -math.inf, 0.0, 0.5),
@@ -50,11 +77,14 @@ def test_input_sets_form_a_partition_of_unity():
     assert np.all(mu >= 0.0) and np.all(mu <= 1.0)
 
 
-def test_fast_memberships_equal_the_definitions():
-    # The planner's evaluation path against triangular/trapezoidal, exactly (same arithmetic
-    # up to rounding), on a grid that crosses every corner and both shoulders.
+def test_law_memberships_equal_the_definitions():
+    # The law's memberships (max(1 - |u - k|, 0) with u = 2 (clip(z) + 1)) against the
+    # documented triangles and shoulders, to rounding (1e-15), on a grid that crosses every
+    # corner and both shoulders; the peaks are at -1, -0.5, 0, 0.5, 1.
+    np.testing.assert_array_equal(INPUT_PEAKS, [-1.0, -0.5, 0.0, 0.5, 1.0])
     z = np.concatenate([np.linspace(-3.0, 3.0, 60001), [-1e12, 1e12, -np.inf, np.inf]])
-    np.testing.assert_allclose(_memberships_fast(z), input_memberships(z), atol=1e-15)
+    np.testing.assert_allclose(input_memberships(z), documented_memberships(z), atol=1e-15)
+    assert np.all(np.isnan(input_memberships(np.nan)))
 
 
 def test_hand_computed_inference():

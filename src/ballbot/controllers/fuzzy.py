@@ -8,7 +8,8 @@ nine per output; its figure and rule table did not survive the text extraction, 
 below is a design that follows the stated intent (a PD-like planner that tilts the body towards
 where the ball must go and saturates smoothly), documented in ``docs/controller-lotfiani.md``.
 
-Inference (zero-order Takagi-Sugeno, NumPy only):
+Inference (zero-order Takagi-Sugeno; the law's functions, :mod:`ballbot.controllers.laws.
+fuzzy`, which this module evaluates for analysis and plots):
 
 1. normalise: ``a = e / error_scale``, ``b = e_dot / rate_scale``;
 2. fuzzify each with five sets NB, NS, Z, PS, PB: triangles with peaks at -1, -0.5, 0, 0.5, 1
@@ -35,14 +36,17 @@ from typing import Any
 
 import numpy as np
 
+from ballbot.controllers.laws import fuzzy as _law
+
 INPUT_LABELS: tuple[str, ...] = ("NB", "NS", "Z", "PS", "PB")
 """Input sets, from negative big to positive big."""
 
 OUTPUT_LABELS: tuple[str, ...] = ("NVB", "NB", "NM", "NS", "Z", "PS", "PM", "PB", "PVB")
 """Output sets, from negative very big to positive very big."""
 
-INPUT_PEAKS: np.ndarray = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
-"""Peaks of the input sets on the normalised axis (``e / error_scale``)."""
+INPUT_PEAKS: np.ndarray = np.arange(_law.N_SETS) / 2.0 - 1.0
+"""Peaks of the input sets on the normalised axis (``e / error_scale``): -1, -0.5, 0, 0.5, 1
+(the law's sets, :func:`ballbot.controllers.laws.fuzzy.memberships`)."""
 INPUT_PEAKS.setflags(write=False)
 
 OUTPUT_CENTRES: np.ndarray = np.sin(np.arange(-4, 5) * math.pi / 8.0)
@@ -67,52 +71,11 @@ DEFAULT_RATE_SCALE = 25.0
 DEFAULT_OUTPUT_LIMIT = 0.1
 
 
-def triangular(x: np.ndarray | float, a: float, b: float, c: float) -> np.ndarray:
-    """Triangular membership: 0 at ``a``, 1 at ``b``, 0 at ``c`` (``a < b < c``).
-
-    Parameters
-    ----------
-    x : array_like
-        Points.
-    a, b, c : float
-        Left foot, peak, right foot.
-
-    Returns
-    -------
-    ndarray, shape of ``x``
-        Memberships in [0, 1].
-    """
-    x = np.asarray(x, dtype=float)
-    return np.clip(np.minimum((x - a) / (b - a), (c - x) / (c - b)), 0.0, 1.0)
-
-
-def trapezoidal(x: np.ndarray | float, a: float, b: float, c: float, d: float) -> np.ndarray:
-    """Trapezoidal membership: rises on [a, b], 1 on [b, c], falls on [c, d].
-
-    ``a = b = -inf`` gives a left shoulder, ``c = d = inf`` a right shoulder.
-
-    Parameters
-    ----------
-    x : array_like
-        Points.
-    a, b, c, d : float
-        Corners, ``a <= b <= c <= d``; an infinite pair makes that side flat at 1.
-
-    Returns
-    -------
-    ndarray, shape of ``x``
-        Memberships in [0, 1].
-    """
-    x = np.asarray(x, dtype=float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rise = np.ones_like(x) if math.isinf(a) else (x - a) / (b - a)
-        fall = np.ones_like(x) if math.isinf(d) else (d - x) / (d - c)
-    out = np.clip(np.minimum(rise, fall), 0.0, 1.0)
-    return np.where(np.isnan(x), np.nan, out)
-
-
 def input_memberships(z: np.ndarray | float) -> np.ndarray:
-    """Memberships of a normalised input in NB, NS, Z, PS, PB.
+    """Memberships of a normalised input in NB, NS, Z, PS, PB (for plots of the sets).
+
+    The law's own function (:func:`ballbot.controllers.laws.fuzzy.memberships`), evaluated
+    point by point.
 
     Parameters
     ----------
@@ -125,28 +88,13 @@ def input_memberships(z: np.ndarray | float) -> np.ndarray:
         Memberships; they sum to 1 at every finite point.
     """
     z = np.asarray(z, dtype=float)
-    p = INPUT_PEAKS
-    return np.stack([
-        trapezoidal(z, -math.inf, -math.inf, p[0], p[1]),
-        triangular(z, p[0], p[1], p[2]),
-        triangular(z, p[1], p[2], p[3]),
-        triangular(z, p[2], p[3], p[4]),
-        trapezoidal(z, p[3], p[4], math.inf, math.inf),
-    ], axis=-1)
-
-
-def _memberships_fast(z: np.ndarray) -> np.ndarray:
-    """:func:`input_memberships` for the evenly spaced sets, in a few NumPy calls.
-
-    On the normalised axis the peaks are 0.5 apart: with ``u = clip(2 (z + 1), 0, 4)`` the set
-    k (0 = NB .. 4 = PB) has membership ``max(0, 1 - |u - k|)``; the clipping makes the outer
-    sets' shoulders. Agrees with :func:`input_memberships` to rounding (tested); nan stays nan.
-    """
-    u = 2.0 * (np.clip(z, -1.0, 1.0) + 1.0)
-    return np.maximum(0.0, 1.0 - np.abs(u[..., None] - _SET_INDEX))
-
-
-_SET_INDEX = np.arange(5.0)
+    n = _law.N_SETS
+    out = np.empty((z.size, n))
+    mu = [0.0] * n
+    for k, value in enumerate(z.ravel().tolist()):
+        _law.memberships(value, mu)
+        out[k] = mu
+    return out.reshape(z.shape + (n,))
 
 
 @dataclass(frozen=True)
@@ -219,15 +167,19 @@ class FuzzyPlanner:
         ndarray, broadcast shape of the inputs
             Body angle(s) in [-output_limit, output_limit] [rad]; nan where an input is nan.
         """
-        with np.errstate(over="ignore"):  # a huge input saturates like any other beyond +-1
-            a = _memberships_fast(np.asarray(error, dtype=float) / self.error_scale)
-            b = _memberships_fast(np.asarray(rate, dtype=float) / self.rate_scale)
-        # Rule (i, j) fires with w_ij = a_i b_j and concludes the peak T_ij = peaks[i + j]:
-        # F = sum_ij w_ij T_ij / sum_ij w_ij = (a T b) / (sum a sum b).
-        table = self.output_peaks[RULE_TABLE]                 # (5, 5)
-        num = np.sum((a @ table) * b, axis=-1)
-        den = np.sum(a, axis=-1) * np.sum(b, axis=-1)
-        return num / den
+        e, r = np.broadcast_arrays(np.asarray(error, dtype=float),
+                                   np.asarray(rate, dtype=float))
+        # The law's planner (ballbot.controllers.laws.fuzzy.plan) point by point, with the
+        # data the controller's parameter record holds (ballbot.controllers.lotfiani).
+        peaks = self.output_peaks.tolist()
+        rules = RULE_TABLE.ravel().tolist()
+        mu_e = [0.0] * _law.N_SETS
+        mu_r = [0.0] * _law.N_SETS
+        es, rs = self.error_scale, self.rate_scale
+        out = np.array([_law.plan(a, b, es, rs, peaks, rules, mu_e, mu_r)
+                        for a, b in zip(e.ravel().tolist(), r.ravel().tolist(), strict=True)],
+                       dtype=float)
+        return out.reshape(e.shape)[()]
 
     def rule_table(self) -> list[list[str]]:
         """The rule table as labels: row = error set, column = rate set (NB..PB)."""

@@ -5,6 +5,12 @@ Wheeled Robot (Ballbot)", sections II (eq. 11-13), IV (fuzzy online trajectory p
 (eq. 16-19; errata C5-C7). The derivation, the choices the paper leaves open and the comparison
 with its claims are in ``docs/controller-lotfiani.md``.
 
+The law is written once, in the law subset: :mod:`ballbot.controllers.laws.lotfiani` (with the
+planner of :mod:`ballbot.controllers.laws.fuzzy`). This module holds its design (gains, nominal
+model, eigenvalues), its definition and parameter record (:func:`lotfiani_law`), and the
+controller that runs its Python target (:class:`LotfianiController`); the C export and the
+compiled loop print the same definition.
+
 The loop (Fig. 4): per horizontal axis, the fuzzy planner (:mod:`ballbot.controllers.fuzzy`)
 turns the sphere's angle error and its rate into a desired body angle; the body-angle controller
 makes the body follow it by non-collocated partial feedback linearisation of the model's
@@ -42,6 +48,7 @@ zero-order hold at ``dt``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -49,18 +56,31 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.controllers.base import ReferenceSample
+from ballbot.controllers.base import ReferenceSample, reference_vector
 from ballbot.controllers.discrete import zoh
 from ballbot.controllers.fuzzy import (
     DEFAULT_ERROR_SCALE,
     DEFAULT_OUTPUT_LIMIT,
     DEFAULT_RATE_SCALE,
+    OUTPUT_CENTRES,
+    RULE_TABLE,
     FuzzyPlanner,
 )
+from ballbot.controllers.law_controller import LawController
+from ballbot.controllers.laws import common as _common
+from ballbot.controllers.laws import fuzzy as _fuzzy_law
+from ballbot.controllers.laws import lotfiani as _law
+from ballbot.controllers.lti import MEASUREMENT_PORTS, REFERENCE_PORTS, command_ports
 from ballbot.controllers.registry import ControllerKind, register
+from ballbot.drives import wheel_speed_matrix
 from ballbot.errors import BallbotInputError
+from ballbot.law.definition import LawDefinition, Port
+from ballbot.law.externals import External
+from ballbot.law.layout import Field, Layout
+from ballbot.models import threed
 from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
+from ballbot.models.threed import PARAMETER_NAMES
 from ballbot.params import DirectDrive, RobotParams
 from ballbot.yamlfields import Fields
 
@@ -78,9 +98,6 @@ DEFAULT_DT = 0.01
 #: for dt <= phi / eta = 1.76 ms (:attr:`LotfianiSMCDesign.sampled_boundary_layer_factor`).
 DEFAULT_SMC_DT = 0.001
 
-#: Indices of the body angles [phi, theta] and their rates in the 10-state.
-_BODY = (IX["phi"], IX["theta"])
-_BODY_RATE = (IX["phi_dot"], IX["theta_dot"])
 #: Tilt/ball states (decoupled from yaw at upright) for the eigenvalue report.
 _TILT_STATES = tuple(IX[n] for n in ("x", "y", "phi", "theta", "x_dot", "y_dot", "phi_dot",
                                      "theta_dot"))
@@ -167,6 +184,9 @@ def partition_matrix(ball_radius: float) -> np.ndarray:
 class PartialLinearization:
     """The terms of eq. (17) at one state: ``tau = B_bar^-1 (M_bar v + H_bar)``.
 
+    Computed by the controller's law (:func:`ballbot.controllers.laws.lotfiani.
+    partial_linearization`, see :func:`partial_feedback_linearization`).
+
     Attributes
     ----------
     M_bar : ndarray, shape (2, 2)
@@ -191,10 +211,19 @@ class PartialLinearization:
     G: np.ndarray
     g: np.ndarray
     input_coupling: float
+    _definition: Any = field(default=None, repr=False)
+    _work: Any = field(default=None, repr=False)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
-        """Motor torques [N m] that give the body-angle acceleration ``v`` [rad/s^2]."""
-        return np.linalg.solve(self.B_bar, self.M_bar @ v + self.H_bar)
+        """Motor torques [N m] that give the body-angle acceleration ``v`` [rad/s^2].
+
+        The law's own last step (:func:`ballbot.controllers.laws.lotfiani.pfl_torque`).
+        """
+        v = np.asarray(v, dtype=float)
+        work = self._definition.work
+        w = work.make(work.as_dict(self._work))
+        return np.array(self._definition.function("pfl_torque")(w, float(v[0]), float(v[1])),
+                        dtype=float)
 
     def passive_accelerations(self, v: np.ndarray) -> np.ndarray:
         """[psi_ddot, s_1_ddot, s_2_ddot] under ``v`` [rad/s^2], shape (3,)."""
@@ -204,12 +233,17 @@ class PartialLinearization:
 def partial_feedback_linearization(
     plant: Any, x: np.ndarray, P: np.ndarray | None = None
 ) -> PartialLinearization:
-    """Eq. (17) of Lotfiani et al. for a model in manipulator form, at state ``x``.
+    """Eq. (17) of Lotfiani et al. for the 3D model, at state ``x``, by the controller's law.
+
+    The law's functions :func:`~ballbot.controllers.laws.lotfiani.nominal_model` and
+    :func:`~ballbot.controllers.laws.lotfiani.partial_linearization` evaluated on ``plant``'s
+    generated model (its structure, parameters and drive) in place of the nominal one: the
+    terms the controller computes, for analysis and tests.
 
     Parameters
     ----------
     plant : Ballbot3D
-        A model with ``mass_matrix(x)``, ``bias(x)`` and ``input_matrix(x)`` (two inputs).
+        The 3D model (ball spin neglected: five coordinates; two actuators).
     x : ndarray, shape (10,)
         State.
     P : ndarray, shape (5, 5), optional
@@ -221,24 +255,171 @@ def partial_feedback_linearization(
     """
     if P is None:
         P = partition_matrix(plant.robot.ball.radius)
-    M = P.T @ plant.mass_matrix(x) @ P
-    h = P.T @ plant.bias(x)
-    B = P.T @ plant.input_matrix(x)
-    B_u, B_a = B[:3], B[3:]
-    X = np.linalg.solve(B_a.T, B_u.T).T           # B'_u B'_a^-1
-    MU = M[:3] - X @ M[3:]                        # N M'
-    hu = h[:3] - X @ h[3:]                        # N h'
-    Gg = np.linalg.solve(MU[:, 2:], np.column_stack([MU[:, :2], hu]))   # M_z^-1 [M_c, h_u]
-    G, g = Gg[:, :2], Gg[:, 2]
-    M_az = M[3:, 2:]
+    d = lotfiani_definition(plant.options, 1.0)
+    params = _law_params(d, model=plant.parameters, wt=plant.wheel_speed_matrix.T, P=P,
+                         ball_radius=plant.robot.ball.radius)
+    w = d.work.make()
+    d.function("nominal_model")(params, w, np.ascontiguousarray(x, dtype=float).reshape(N_X))
+    coupling = d.function("partial_linearization")(params, w)
     return PartialLinearization(
-        M_bar=M[3:, :2] - M_az @ G,
-        H_bar=h[3:] - M_az @ g,
-        B_bar=B_a,
-        G=G,
-        g=g,
-        input_coupling=float(np.max(np.abs(B_u)) / np.max(np.abs(B_a))),
+        M_bar=w.mbar.copy(), H_bar=w.hbar.copy(), B_bar=w.bp[3:].copy(), G=w.gg[:, :2].copy(),
+        g=w.gg[:, 2].copy(), input_coupling=float(coupling), _definition=d, _work=w)
+
+
+# --------------------------------------------------------------------------------------------
+# The law's definition
+
+N_MOTORS = 2
+"""Torques of the law (an inverse mouse-ball drive's two actuators)."""
+
+BODY_REFERENCE_PORTS = (
+    Port("phi_d", "rad", "prescribed body roll"),
+    Port("theta_d", "rad", "prescribed body pitch"),
+    Port("phi_d_dot", "rad/s", "its rate"),
+    Port("theta_d_dot", "rad/s", "its rate"),
+    Port("phi_d_ddot", "rad/s^2", "its acceleration"),
+    Port("theta_d_ddot", "rad/s^2", "its acceleration"),
+)
+"""The reference entries after the package's six with a prescribed body trajectory."""
+
+
+@functools.lru_cache(maxsize=32)
+def lotfiani_definition(nominal_options: Any, dt: float,
+                        body_reference: bool = False) -> LawDefinition:
+    """The law's definition for a nominal model structure (:mod:`~ballbot.controllers.laws.
+    lotfiani`).
+
+    Parameters
+    ----------
+    nominal_options : ModelOptions
+        Structure of the internal model (friction on or off; ball spin neglected): the
+        generated functions of its numeric module stand for the law's ``nom_*``.
+    dt : float
+        Sample period [s].
+    body_reference : bool
+        True: the reference carries a prescribed body trajectory (:data:`BODY_REFERENCE_PORTS`)
+        that the law follows instead of the planner's.
+    """
+    if nominal_options.n_q != 5:
+        raise ValueError(f"Lotfiani's law needs the 3D model without ball spin (5 "
+                         f"coordinates), not {nominal_options}")
+    n_p = len(PARAMETER_NAMES)
+    n_peaks = len(OUTPUT_CENTRES)
+    params = Layout("LotfianiParams", "params", [
+        Field("law", (), "1", "0: computed torque, eq. (16); 1: sliding mode, eq. (18)-(19)",
+              dtype="int"),
+        Field("k_p", (), "1/s^2", "CTM proportional gain (nan for SMC)"),
+        Field("k_v", (), "1/s", "CTM derivative gain (nan for SMC)"),
+        Field("lam", (), "1/s", "SMC sliding-surface slope lambda (nan for CTM)"),
+        Field("eta", (), "rad/s^2", "SMC switching gain (nan for CTM)"),
+        Field("boundary_layer", (), "rad/s", "SMC boundary-layer thickness phi (nan for CTM)"),
+        Field("error_scale", (), "rad", "planner: sphere-angle error where its input saturates"),
+        Field("rate_scale", (), "rad/s", "planner: sphere-rate error where its input saturates"),
+        Field("output_peaks", (n_peaks,), "rad", "planner: peaks of the output sets NVB..PVB"),
+        Field("rules", (RULE_TABLE.size,), "1", "planner: rule table, row-major: entry 5 i + j "
+              "is the output set of error set i and rate set j (NB..PB)", dtype="int"),
+        Field("ball_radius", (), "m", "nominal ball radius r"),
+        Field("P", (5, 5), "m or 1", "partition q = P q', q = [x, y, phi, theta, psi], "
+              "q' = [phi, theta, psi, phi + y/r, theta - x/r]"),
+        Field("Wt", (3, N_MOTORS), "N m per N m",
+              "W^T: drive torque on the ball (body axes) per motor torque"),
+        Field("model", (n_p,), "SI", "the nominal robot's parameters (ballbot.models.threed."
+              "PARAMETER_NAMES)"),
+        Field("torque_limit", (), "N m", "largest |motor torque| (inf: none)"),
+    ])
+    state = Layout("LotfianiState", "state", [])
+    work = Layout("LotfianiWork", "work", [
+        Field("t_zero", (3,), "N m", "no drive torque (h = -F(x, 0))"),
+        Field("m", (5, 5), "SI", "nominal M(q)"),
+        Field("h", (5,), "SI", "nominal h(q, q_dot)"),
+        Field("b", (5, N_MOTORS), "SI", "nominal B(q) = A^T W^T"),
+        Field("pm", (5, 5), "SI", "P^T M"),
+        Field("mp", (5, 5), "SI", "M' = P^T M P"),
+        Field("hp", (5,), "SI", "h' = P^T h"),
+        Field("bp", (5, N_MOTORS), "SI", "B' = P^T B"),
+        Field("xu", (N_MOTORS, 3), "1", "(B'_u B'_a^-1)^T"),
+        Field("gg", (3, 3), "SI", "[G, g] = M_z^-1 [M_c, h_u]"),
+        Field("mbar", (N_MOTORS, N_MOTORS), "N m s^2/rad", "M_bar of eq. (17)"),
+        Field("hbar", (N_MOTORS,), "N m", "H_bar of eq. (17)"),
+        Field("sa", (3, 3), "SI", "matrix of a small solve"),
+        Field("sb", (3, 3), "SI", "right-hand sides of a small solve"),
+        Field("mu_e", (5,), "1", "planner: memberships of the error"),
+        Field("mu_r", (5,), "1", "planner: memberships of the rate"),
+    ])
+    signals = Layout("LotfianiSignals", "signals", [
+        Field("q_des", (2,), "rad", "body-angle set point", names=("phi_des", "theta_des")),
+        Field("acc_cmd", (2,), "rad/s^2", "commanded body-angle acceleration v",
+              names=("acc_phi_cmd", "acc_theta_cmd")),
+        Field("s", (2,), "rad/s", "sliding variables (nan for CTM)", names=("s_phi", "s_theta")),
+        Field("e_s", (2,), "rad", "planner inputs: sphere-angle errors (nan with a prescribed "
+              "body trajectory)", names=("e_theta_s", "e_phi_s")),
+        Field("e_s_dot", (2,), "rad/s", "their rates", names=("e_theta_s_dot", "e_phi_s_dot")),
+        Field("input_coupling", (1,), "1", "max |B'_u| / max |B'_a|"),
+        Field("saturated", (1,), "1", "1 if a torque was clipped"),
+        Field("demand", (N_MOTORS,), "N m", "torques before clipping",
+              names=("tau_demand_1", "tau_demand_2")),
+    ])
+    module = threed.numeric_module(nominal_options)
+    reference = REFERENCE_PORTS + (BODY_REFERENCE_PORTS if body_reference else ())
+    return LawDefinition(
+        name="lotfiani", modules=(_law, _fuzzy_law, _common), params=params, state=state,
+        work=work, signals=signals, measurement=MEASUREMENT_PORTS, reference=reference,
+        command=command_ports(N_MOTORS), dt=float(dt),
+        doc="Lotfiani et al.: fuzzy planner, computed-torque or sliding-mode body-angle law, "
+            "partial feedback linearisation (eq. 17) on the nominal model, torque clip",
+        externals=(External("nom_mass_matrix", module, "mass_matrix"),
+                   External("nom_forcing", module, "forcing"),
+                   External("nom_drive_jacobian", module, "drive_jacobian")),
     )
+
+
+def _law_params(d: LawDefinition, *, model: np.ndarray, wt: np.ndarray, P: np.ndarray,
+                ball_radius: float, design: Any = None, torque_limit: float = math.inf) -> Any:
+    """The parameter record; without a design the gains are nan (a piece of the law only)."""
+    nan = math.nan
+    smc = getattr(design, "law", "") == "smc"
+    planner = design.planner if design is not None else FuzzyPlanner()
+    return d.params.make(
+        law=int(smc),
+        k_p=nan if smc or design is None else design.k_p,
+        k_v=nan if smc or design is None else design.k_v,
+        lam=design.lambda_ if smc else nan, eta=design.eta if smc else nan,
+        boundary_layer=design.boundary_layer if smc else nan,
+        error_scale=planner.error_scale, rate_scale=planner.rate_scale,
+        output_peaks=planner.output_peaks, rules=RULE_TABLE.ravel(), ball_radius=ball_radius,
+        P=P, Wt=wt, model=model, torque_limit=torque_limit,
+    )
+
+
+def lotfiani_law(design: LotfianiDesign, torque_limit: float = math.inf, *,
+                 body_reference: bool = False) -> tuple[LawDefinition, Any]:
+    """The definition and parameter record of a design (every target is printed from these).
+
+    Parameters
+    ----------
+    design : LotfianiCTMDesign or LotfianiSMCDesign
+    torque_limit : float
+        Largest |motor torque| [N m] (``inf``: none).
+    body_reference : bool
+        See :func:`lotfiani_definition`.
+
+    Returns
+    -------
+    definition : LawDefinition
+    params : named tuple
+    """
+    nominal = design.nominal
+    plant = make_plant(nominal, "3d")
+    wt = wheel_speed_matrix(nominal.drive, nominal.ball.radius).T
+    if wt.shape != (3, N_MOTORS):
+        raise BallbotInputError(f"lotfiani-{design.law} needs two actuators, the nominal robot "
+                                f"has {wt.shape[1]}")
+    d = lotfiani_definition(plant.options, float(design.dt), bool(body_reference))
+    params = _law_params(d, model=plant.parameters, wt=wt,
+                         P=partition_matrix(nominal.ball.radius),
+                         ball_radius=nominal.ball.radius, design=design,
+                         torque_limit=float(torque_limit))
+    return d, params
 
 
 # --------------------------------------------------------------------------------------------
@@ -569,8 +750,13 @@ BodyReference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 [phi, theta] [rad, rad/s, rad/s^2]."""
 
 
-class LotfianiController:
+class LotfianiController(LawController):
     """Fuzzy planner + CTM or SMC body-angle control (implements ``Controller``).
+
+    The law is :mod:`ballbot.controllers.laws.lotfiani`, run by its Python target
+    (:class:`~ballbot.controllers.law_controller.LawController`); its definition and parameter
+    record (:attr:`definition`, :attr:`params`, from :func:`lotfiani_law`) are what the C export
+    and the compiled loop print.
 
     Parameters
     ----------
@@ -582,7 +768,8 @@ class LotfianiController:
         Largest |motor torque| [N m]; ``inf`` (default without a motor) for none.
     body_reference : callable, optional
         A prescribed body-angle trajectory (:data:`BodyReference`) used instead of the
-        planner, for analysis and tests.
+        planner, for analysis and tests. Each sample its values are appended to the law's
+        reference (:data:`BODY_REFERENCE_PORTS`); the law is the same.
 
     Attributes
     ----------
@@ -604,6 +791,12 @@ class LotfianiController:
     the phi_s error) and applies the body-angle law with ``q_d_dot = q_d_ddot = 0``: the paper
     does not say how it differentiates the planner's output, and a fuzzy output treated as a
     set point needs no derivative of measured signals. The law has no internal state.
+
+    Signals (:meth:`signals`): ``phi_des``, ``theta_des``: body-angle commands; ``acc_*_cmd``:
+    v; ``s_phi``, ``s_theta``: sliding variables (nan for CTM); ``e_theta_s``, ``e_phi_s`` and
+    their ``_dot``: the planner's inputs (nan with a prescribed body reference);
+    ``input_coupling``: :attr:`PartialLinearization.input_coupling`; ``saturated``: 1 if a
+    torque was clipped; ``tau_demand_i``: torques before clipping.
     """
 
     def __init__(
@@ -614,74 +807,32 @@ class LotfianiController:
         torque_limit: float | None = None,
         body_reference: BodyReference | None = None,
     ) -> None:
-        self.design = design
-        self.law = design.law
-        self.name = f"lotfiani-{design.law}"
-        self.dt = design.dt
-        self.n_outputs = 2
         if torque_limit is None:
             motor = getattr(robot, "motor", None)
             torque_limit = motor.torque_limit if motor is not None else math.inf
         if not torque_limit > 0.0:
             raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
+        self.law = design.law
         self.torque_limit = float(torque_limit)
-        self.model = make_plant(design.nominal, "3d")
         self.body_reference = body_reference
-        self._P = partition_matrix(design.nominal.ball.radius)
-        self._r = design.nominal.ball.radius
-        self._signals: dict[str, float] = {}
+        self.model = make_plant(design.nominal, "3d")
+        definition, params = lotfiani_law(design, self.torque_limit,
+                                          body_reference=body_reference is not None)
+        super().__init__(definition, params, name=f"lotfiani-{design.law}", design=design)
 
-    def reset(self) -> None:
-        """Nothing to clear (the law is static); forgets the last signals."""
-        self._signals = {}
+    def __getstate__(self) -> dict[str, Any]:
+        # The definition holds modules and the records are named tuples of classes made at run
+        # time: neither pickles. Both are rebuilt from the design (the law keeps no state).
+        state = self.__dict__.copy()
+        for key in ("definition", "params", "runner", "_units"):
+            state.pop(key, None)
+        return state
 
-    def planned_body_angles(self, x: np.ndarray, reference: ReferenceSample
-                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Planner output ``[phi_d, theta_d]`` [rad] and the sphere errors it was given.
-
-        Returns
-        -------
-        q_d : ndarray, shape (2,)
-            Desired [phi, theta] [rad].
-        e_s : ndarray, shape (2,)
-            Sphere-angle errors [theta_s, phi_s], desired - actual [rad].
-        e_s_dot : ndarray, shape (2,)
-            Their rates [rad/s].
-        """
-        r = self._r
-        pos = np.asarray(reference.position, dtype=float)
-        vel = np.asarray(reference.velocity, dtype=float)
-        e_s = np.array([-(pos[1] - x[IX["y"]]) / r, (pos[0] - x[IX["x"]]) / r])
-        e_s_dot = np.array([-(vel[1] - x[IX["y_dot"]]) / r, (vel[0] - x[IX["x_dot"]]) / r])
-        return self.design.planner(e_s, e_s_dot), e_s, e_s_dot
-
-    def body_acceleration(
-        self, q: np.ndarray, q_dot: np.ndarray, q_d: np.ndarray, q_d_dot: np.ndarray,
-        q_d_ddot: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The commanded body-angle acceleration v [rad/s^2] and the sliding variable.
-
-        Parameters
-        ----------
-        q, q_dot : ndarray, shape (2,)
-            Measured [phi, theta] and rates.
-        q_d, q_d_dot, q_d_ddot : ndarray, shape (2,)
-            Desired body angles and their derivatives.
-
-        Returns
-        -------
-        v : ndarray, shape (2,)
-        s : ndarray, shape (2,)
-            ``q~_dot + lambda q~`` (SMC) or ``nan`` (CTM) [rad/s].
-        """
-        d = self.design
-        if isinstance(d, LotfianiSMCDesign):
-            qt, qt_dot = q - q_d, q_dot - q_d_dot
-            s = qt_dot + d.lambda_ * qt
-            sat = np.clip(s / d.boundary_layer, -1.0, 1.0)
-            return q_d_ddot - d.lambda_ * qt_dot - d.eta * sat, s
-        return (q_d_ddot + d.k_v * (q_d_dot - q_dot) + d.k_p * (q_d - q),
-                np.full(2, np.nan))
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        definition, params = lotfiani_law(self.design, self.torque_limit,
+                                          body_reference=self.body_reference is not None)
+        LawController.__init__(self, definition, params, name=self.name, design=self.design)
 
     def step(self, t: float, measurement: np.ndarray, reference: ReferenceSample) -> np.ndarray:
         """Motor torques [N m], shape (2,), to hold for ``dt``.
@@ -695,51 +846,34 @@ class LotfianiController:
         reference : ReferenceSample
             Desired ball position and velocity (yaw is not controlled).
         """
-        x = np.asarray(measurement, dtype=float)
-        if x.shape != (N_X,):
-            raise ValueError(f"measurement must have shape ({N_X},), got {x.shape}")
-        q, q_dot = x[list(_BODY)], x[list(_BODY_RATE)]
         if self.body_reference is None:
-            q_d, e_s, e_s_dot = self.planned_body_angles(x, reference)
-            q_d_dot = q_d_ddot = np.zeros(2)
-        else:
-            q_d, q_d_dot, q_d_ddot = (np.asarray(a, dtype=float)
-                                      for a in self.body_reference(t))
-            e_s = e_s_dot = np.full(2, np.nan)
-        v, s = self.body_acceleration(q, q_dot, q_d, q_d_dot, q_d_ddot)
-        pfl = partial_feedback_linearization(self.model, x, self._P)
-        tau_cmd = pfl.torque(v)
-        tau = np.clip(tau_cmd, -self.torque_limit, self.torque_limit)
-        self._signals = {
-            "phi_des": float(q_d[0]), "theta_des": float(q_d[1]),
-            "acc_phi_cmd": float(v[0]), "acc_theta_cmd": float(v[1]),
-            "s_phi": float(s[0]), "s_theta": float(s[1]),
-            "e_theta_s": float(e_s[0]), "e_phi_s": float(e_s[1]),
-            "e_theta_s_dot": float(e_s_dot[0]), "e_phi_s_dot": float(e_s_dot[1]),
-            "input_coupling": pfl.input_coupling,
-            "saturated": float(np.any(tau != tau_cmd)),
-            "tau_demand_1": float(tau_cmd[0]), "tau_demand_2": float(tau_cmd[1]),
-        }
-        return tau
+            return super().step(t, measurement, reference)
+        y = np.asarray(measurement, dtype=float)
+        if y.shape != (N_X,):
+            raise ValueError(f"measurement must have shape ({N_X},), got {y.shape}")
+        body = [np.asarray(a, dtype=float).reshape(2) for a in self.body_reference(t)]
+        return self.runner.step(y, np.concatenate([reference_vector(reference), *body]))
 
-    def signals(self) -> dict[str, float]:
-        """Internal signals of the last step.
+    def planned_body_angles(self, x: np.ndarray, reference: ReferenceSample
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Planner output ``[phi_d, theta_d]`` [rad] and the sphere errors it was given.
 
-        ``phi_des``, ``theta_des``: body-angle commands; ``acc_*_cmd``: v; ``s_phi``,
-        ``s_theta``: sliding variables (nan for CTM); ``e_theta_s``, ``e_phi_s`` and their
-        ``_dot``: the planner's inputs (nan with a prescribed body reference);
-        ``input_coupling``: :attr:`PartialLinearization.input_coupling`; ``saturated``: 1 if a
-        torque was clipped; ``tau_demand_i``: torques before clipping.
+        One sample of the law (on its own records, with the planner whatever
+        ``body_reference`` says), read from its signals.
+
+        Returns
+        -------
+        q_d : ndarray, shape (2,)
+            Desired [phi, theta] [rad].
+        e_s : ndarray, shape (2,)
+            Sphere-angle errors [theta_s, phi_s], desired - actual [rad].
+        e_s_dot : ndarray, shape (2,)
+            Their rates [rad/s].
         """
-        return dict(self._signals)
-
-    def signal_units(self) -> dict[str, str]:
-        """Unit of each key of :meth:`signals`."""
-        return {"phi_des": "rad", "theta_des": "rad", "acc_phi_cmd": "rad/s^2",
-                "acc_theta_cmd": "rad/s^2", "s_phi": "rad/s", "s_theta": "rad/s",
-                "e_theta_s": "rad", "e_phi_s": "rad", "e_theta_s_dot": "rad/s",
-                "e_phi_s_dot": "rad/s", "input_coupling": "1", "saturated": "1",
-                "tau_demand_1": "N m", "tau_demand_2": "N m"}
+        d, p = lotfiani_law(self.design, self.torque_limit)
+        law = d.instance(p)
+        law.step(np.asarray(x, dtype=float), reference_vector(reference))
+        return law.signals.q_des.copy(), law.signals.e_s.copy(), law.signals.e_s_dot.copy()
 
 
 # --------------------------------------------------------------------------------------------

@@ -129,6 +129,17 @@ class LawDefinition:
         name = {"step": self.step_name, "reset": self.reset_name}[which]
         return _bound(self.modules, self.externals)[name]
 
+    def function(self, name: str) -> Any:
+        """The Python function of any law function the entries reach, bound to the externals.
+
+        For analysis that evaluates a piece of a law (the terms of a linearisation, a planner
+        on a grid) with the law's own code rather than a copy of it.
+        """
+        if name not in self.source.reachable([self.reset_name, self.step_name]):
+            raise KeyError(f"{self.name}: no law function {name!r} is reached from "
+                           f"{self.reset_name} or {self.step_name}")
+        return _bound(self.modules, self.externals)[name]
+
     def layouts(self) -> dict[str, Layout]:
         """The four records by role."""
         return {"params": self.params, "state": self.state, "work": self.work,

@@ -37,7 +37,8 @@ MATH_FUNCTIONS = frozenset({
 })
 """``math`` functions a law may call (each has a C99 ``math.h`` counterpart)."""
 
-MATH_CONSTANTS = {"pi": math.pi, "e": math.e, "inf": math.inf, "tau": math.tau}
+MATH_CONSTANTS = {"pi": math.pi, "e": math.e, "inf": math.inf, "tau": math.tau,
+                  "nan": math.nan}
 
 BUILTINS = frozenset({"abs", "min", "max", "float", "int", "range", "len"})
 
@@ -351,6 +352,9 @@ class LawSource:
 
 
 def _constant(value: int | float) -> ast.AST:
+    if isinstance(value, float) and math.isnan(value):
+        # nan has no literal either: ast.unparse prints (1e309-1e309), the C printer NAN
+        return ast.Constant(math.nan)
     if isinstance(value, float) and not math.isfinite(value):
         # inf has no literal: 1e999 overflows to it in Python, and the C printer prints INFINITY
         return ast.UnaryOp(ast.USub(), ast.Constant(1e999)) if value < 0 else ast.Constant(1e999)

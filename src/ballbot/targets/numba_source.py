@@ -9,12 +9,13 @@ here from the law's one definition. Two things change on the way, both mechanica
 * rows: the kernel keeps the records of all its runs in one named tuple of stacked arrays (the
   row ``k`` of each field is run ``k``'s), so the printed entry functions take the row as a last
   argument ``k`` and read ``p.D[k, i, j]`` where the law reads ``p.D[i, j]``; a record field
-  handed to a helper becomes its row ``p.f[k]``, and ``rec.f.shape[d]`` becomes
-  ``rec.f.shape[d + 1]``.
+  handed to a helper becomes its row ``p.f[k]``, a whole record handed to a helper goes with
+  the row (the helper takes ``k`` too), and ``rec.f.shape[d]`` becomes ``rec.f.shape[d + 1]``.
 
 The measurement, reference and command stay one-dimensional arrays (the kernel passes its
-per-run buffers). Nothing else is rewritten, so the compiled law does what the Python law does,
-operation for operation.
+per-run buffers). A returned tuple's entries are wrapped in ``float()`` (a tuple is an array of
+reals, as in C, which numba indexes at run time only when its entries have one type). Nothing
+else is rewritten, so the compiled law does what the Python law does, operation for operation.
 """
 
 from __future__ import annotations
@@ -58,20 +59,40 @@ def law_numba_source(definition: LawDefinition, prefix: str, *, jit_line: str,
     entries = (definition.reset_name, definition.step_name)
     order = src.reachable(entries)
     rename = {name: printed_name(prefix, name) for name in order}
+    records = {name: {a for a in src.functions[name].arg_names
+                      if src.functions[name].annotation(a) in RECORD_TYPES} for name in order}
+    with_rows = {rename[name] for name in order if records[name]}
     out = []
     for name in order:
         node = src.normalized(name, rename)
-        fn = src.functions[name]
-        records = [a for a in fn.arg_names if fn.annotation(a) in RECORD_TYPES]
-        if records:
-            node = _rows(node, set(records))
+        if src.functions[name].returns_tuple():
+            node = _real_tuples(node)
+        if records[name]:
+            node = _rows(node, records[name], with_rows)
         line = entry_jit_line if (entry_jit_line and name in entries) else jit_line
         out.append(line + "\n" + ast.unparse(node) + "\n")
     return "\n\n".join(out)
 
 
-def _rows(node: ast.FunctionDef, records: set[str]) -> ast.FunctionDef:
-    """Index every record field by the row :data:`ROW` and add it to the arguments."""
+def _real_tuples(node: ast.FunctionDef) -> ast.FunctionDef:
+    """Wrap the entries of every returned tuple in ``float()``.
+
+    A returned tuple is an array of reals to the C target; numba indexes a tuple at run time
+    only when its entries have one type (generated model code returns constants such as ``-1``
+    among reals).
+    """
+    for n in ast.walk(node):
+        if isinstance(n, ast.Return) and isinstance(n.value, ast.Tuple):
+            n.value.elts = [ast.Call(ast.Name("float", ast.Load()), [e], []) for e in n.value.elts]
+    return ast.fix_missing_locations(node)
+
+
+def _rows(node: ast.FunctionDef, records: set[str], with_rows: set[str]) -> ast.FunctionDef:
+    """Index every record field by the row :data:`ROW` and add it to the arguments.
+
+    A call of a law function that takes a record itself (one of ``with_rows``, printed names)
+    passes the row on.
+    """
 
     def is_field(n: ast.AST) -> bool:
         return (isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name)
@@ -96,6 +117,12 @@ def _rows(node: ast.FunctionDef, records: set[str]) -> ast.FunctionDef:
                 return ast.copy_location(
                     ast.Subscript(v, ast.Tuple([row(), *idx], ast.Load()), n.ctx), n)
             self.generic_visit(n)
+            return n
+
+        def visit_Call(self, n: ast.Call) -> ast.AST:
+            self.generic_visit(n)
+            if isinstance(n.func, ast.Name) and n.func.id in with_rows:
+                n.args.append(row())
             return n
 
         def visit_Attribute(self, n: ast.Attribute) -> ast.AST:
