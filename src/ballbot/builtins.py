@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from ballbot.errors import BallbotInputError
+from ballbot.errors import BallbotInputError, did_you_mean, listing, short_path
 
 
 def builtin_dir(kind: str) -> Path:
@@ -16,6 +16,15 @@ def builtin_dir(kind: str) -> Path:
 def builtin_names(kind: str) -> list[str]:
     """Names of the built-in files of a kind, sorted."""
     return sorted(p.stem for p in builtin_dir(kind).glob("*.yaml"))
+
+
+def is_file(path: str | Path) -> bool:
+    """Whether ``path`` is an existing file; False for a name the system cannot look up (too
+    long, a NUL character) instead of an exception."""
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):
+        return False
 
 
 def resolve(kind: str, name_or_path: str | Path, what: str) -> Path:
@@ -36,13 +45,19 @@ def resolve(kind: str, name_or_path: str | Path, what: str) -> Path:
         If it is neither a built-in name nor an existing file.
     """
     text = str(name_or_path)
-    builtin = builtin_dir(kind) / f"{text}.yaml"
-    if builtin.is_file():
-        return builtin
+    names = builtin_names(kind)
+    if text in names:
+        return builtin_dir(kind) / f"{text}.yaml"
     path = Path(text)
-    if path.is_file():
+    try:
+        found = path.is_file()
+    except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise BallbotInputError(f"unknown {what} '{short_path(text)}': not a built-in {what}, "
+                                f"and not a file ({reason})") from None
+    if found:
         return path
     raise BallbotInputError(
-        f"unknown {what} '{text}': not a file and not a built-in {what} "
-        f"(built-in: {', '.join(builtin_names(kind))})"
+        f"unknown {what} '{short_path(text)}': not a file and not a built-in {what}"
+        f"{did_you_mean(text, names)} (built-in: {listing(names)})"
     )

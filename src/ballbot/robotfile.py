@@ -28,6 +28,9 @@ from ballbot.yamlfields import Fields, load_yaml_mapping
 
 DRIVE_KINDS = ("omniwheels", "mouse-ball", "direct")
 
+MAX_ENCODER_COUNTS = 2**32
+"""Largest ``sensors.encoder_counts_per_rev`` of a robot or scenario file."""
+
 
 def builtin_robot_names() -> list[str]:
     """Names of the robots shipped with the package, sorted."""
@@ -204,7 +207,8 @@ def _limit(f: Fields, key: str, unit: str) -> float:
 
 def _parse_sensors(f: Fields) -> Sensors:
     out = Sensors(
-        encoder_counts_per_rev=f.integer("encoder_counts_per_rev", 0, minimum=0),
+        encoder_counts_per_rev=f.integer("encoder_counts_per_rev", 0, minimum=0,
+                                         maximum=MAX_ENCODER_COUNTS),
         imu_angle_noise=math.radians(f.number("imu_angle_noise_deg", 0.0, minimum=0.0,
                                               unit="deg")),
         imu_rate_noise=math.radians(f.number("imu_rate_noise_deg_per_s", 0.0, minimum=0.0,

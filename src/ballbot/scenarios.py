@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.builtins import builtin_names, resolve
+from ballbot.builtins import builtin_names, is_file, resolve
 from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
 from ballbot.errors import BallbotInputError
 from ballbot.models.states import COORDINATES, N_X, STATE_NAMES
 from ballbot.params import RobotParams
-from ballbot.robotfile import load_robot
+from ballbot.robotfile import MAX_ENCODER_COUNTS, load_robot
 from ballbot.yamlfields import Fields, load_yaml_mapping
 
 
@@ -165,7 +165,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>",
     tags = tuple(top.raw("tags", []) or [])
     robot_ref = top.string("robot")
     robot_path = Path(robot_ref)
-    if base_dir is not None and not robot_path.is_absolute() and (base_dir / robot_path).is_file():
+    if base_dir is not None and not robot_path.is_absolute() and is_file(base_dir / robot_path):
         robot_ref = str(base_dir / robot_path)
     try:
         robot = load_robot(robot_ref)
@@ -363,7 +363,7 @@ def _parse_sensors(top: Fields, robot: RobotParams) -> tuple[Any, int | None]:
         imu_rate_bias=tuple(rad(v) for v in f.vector("imu_rate_bias_deg_per_s", 3, [0.0] * 3,
                                                     unit="deg/s")),
         encoder_counts_per_rev=f.integer("encoder_counts_per_rev", s.encoder_counts_per_rev,
-                                         minimum=0),
+                                         minimum=0, maximum=MAX_ENCODER_COUNTS),
         wheel_speed=f.string("wheel_speed", "difference", choices=WHEEL_SPEED_SOURCES),
         kinematics=f.string("kinematics", "auto", choices=KINEMATICS),
         delay_steps=f.integer("delay_steps", 0, minimum=0, maximum=1000),

@@ -172,13 +172,18 @@ def wheel_speed_function(plant: Any) -> Callable[[np.ndarray], np.ndarray]:
     return lambda x: w @ relative_angular_velocity(x, r, "3d")
 
 
+_EXACT_COUNTS = 2**53
+
+
 def quantize_angle(angle: np.ndarray | float, counts_per_rev: int) -> np.ndarray:
     """Encoder reading: the angle truncated to whole counts, ``floor(angle / q) q`` [rad].
 
-    ``q = 2 pi / counts_per_rev``; ``counts_per_rev = 0`` returns the angle unchanged.
+    ``q = 2 pi / counts_per_rev``; ``counts_per_rev = 0`` returns the angle unchanged, and so
+    does a count beyond 2**53, whose step is below the resolution of a double at the angle
+    (the division would overflow or lose every digit of the reading).
     """
     a = np.asarray(angle, dtype=float)
-    if counts_per_rev == 0:
+    if counts_per_rev == 0 or counts_per_rev > _EXACT_COUNTS:
         return a.copy()
     q = 2.0 * math.pi / counts_per_rev
     return np.floor(a / q) * q

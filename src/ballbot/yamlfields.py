@@ -1,26 +1,207 @@
-"""Typed, validated reading of the fields of a YAML mapping.
+"""Typed, validated reading of the fields of a YAML mapping, and the one safe YAML loader.
 
-Robot files and scenario files share this reader so that every error reads the same:
-``FILE: field 'a.b' = VALUE: what is allowed``. Unknown keys are errors, missing keys are errors
-unless a default is given, and files are parsed with ``yaml.safe_load`` only.
+Robot files, scenario files, sweep files and ``--params`` files share this reader so that every
+error reads the same: ``FILE: field 'a.b' = VALUE: what is allowed``. Unknown keys are errors,
+missing keys are errors unless a default is given, and every file is parsed by
+:func:`load_yaml_mapping` only, whose loader (a :class:`yaml.SafeLoader`) also refuses, with one
+line each (limits in docs/robot-file.md, "File format and limits"):
+
+* files over :data:`MAX_FILE_BYTES`, binary files (a NUL byte) and files that are not UTF-8;
+* duplicate keys in a mapping (YAML says keys are unique; PyYAML would keep the last one);
+* more than :data:`MAX_ALIASES` aliases, aliases that add more than :data:`MAX_ALIAS_NODES`
+  nodes when expanded ("billion laughs") and recursive aliases;
+* nesting deeper than :data:`MAX_DEPTH` levels (aliases expanded);
+* tags other than the plain ones (``!!str``, ``!!int``, ``!!float``, ``!!bool``, ``!!null``,
+  ``!!seq``, ``!!map``), and tagged values that cannot be read as their tag.
+
+Numbers follow YAML 1.1 as PyYAML reads them, with one addition from YAML 1.2: an exponent
+without a dot or without a sign (``1e-3``, ``2E5``) is a float, not a string. Dates are not
+read as timestamps (``2024-01-01`` is a string).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from ballbot.errors import MISSING, BallbotInputError, FieldError
+from ballbot.errors import (
+    MISSING,
+    BallbotInputError,
+    FieldError,
+    did_you_mean,
+    listing,
+    one_line,
+    short_path,
+    show_value,
+)
 
 _NO_DEFAULT = object()
 
+MAX_FILE_BYTES = 1 << 20
+"""Largest YAML file read [bytes] (1 MiB)."""
+
+MAX_DEPTH = 50
+"""Deepest nesting of lists and mappings, aliases expanded."""
+
+MAX_ALIASES = 100
+"""Most aliases (``*name``) in one file."""
+
+MAX_ALIAS_NODES = 10_000
+"""Most nodes that expanding the aliases of one file may add."""
+
+_YAML = "tag:yaml.org,2002:"
+_ALLOWED_TAGS = frozenset(_YAML + t for t in ("str", "int", "float", "bool", "null", "seq", "map",
+                                             "merge"))
+# YAML 1.2 floats that the YAML 1.1 resolver reads as strings: an exponent without a dot or
+# without a sign (1e-3, 1.5e3, .5E2); the 1.1 rule still handles 1.0e-3, .inf, .nan, 1_000.5.
+_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+
+_OPENERS = re.compile(r"[\[{](?:[ \t\r\n]*[\[{]){" + str(MAX_DEPTH) + "}")
+
+
+class _RefusedYAML(yaml.MarkedYAMLError):
+    """A YAML document this loader refuses (limits, duplicate keys, tags)."""
+
+
+class _SafeLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with limits that make every refusal fast and one line."""
+
+    yaml_implicit_resolvers: dict[Any, list[tuple[str, Any]]] = {}
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._aliases = 0
+        self._open_anchors: list[str] = []
+
+    # --- composing: depth, alias count, recursive aliases ---------------------------------
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_ALIASES:
+                raise _RefusedYAML(None, None, f"more than {MAX_ALIASES} aliases",
+                                   event.start_mark)
+            if event.anchor in self._open_anchors:
+                raise _RefusedYAML(None, None, f"recursive alias *{one_line(event.anchor, 40)}",
+                                   event.start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise _RefusedYAML(None, None, f"nesting deeper than {MAX_DEPTH} levels",
+                               event.start_mark)
+        anchor = getattr(event, "anchor", None)
+        if anchor is not None:
+            self._open_anchors.append(anchor)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+            if anchor is not None:
+                self._open_anchors.pop()
+
+    def get_single_node(self) -> Any:
+        node = super().get_single_node()
+        if node is not None:
+            _check_graph(node)
+        return node
+
+    # --- constructing: duplicate keys, values that do not fit their tag -------------------
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, Any] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _YAML + "merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:
+                    continue  # an unhashable key: PyYAML refuses it below
+                if first is not None:
+                    raise _RefusedYAML(
+                        "while reading a mapping", node.start_mark,
+                        f"duplicate key {show_value(key, 60)} (first at line "
+                        f"{first.line + 1})", key_node.start_mark)
+                seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_object(self, node: Any, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep=deep)
+        except yaml.YAMLError:
+            raise
+        except (ValueError, TypeError, KeyError, IndexError, OverflowError,
+                AttributeError) as exc:
+            tag = str(node.tag).removeprefix(_YAML)
+            shown = show_value(node.value, 40) if isinstance(node, yaml.ScalarNode) else ""
+            raise _RefusedYAML(None, None, f"cannot read {shown} as !!{one_line(tag, 30)} "
+                               f"({one_line(exc, 60)})", node.start_mark) from None
+
+
+# Only the plain resolvers (bool, int, float, merge, null), plus the YAML 1.2 floats; no
+# timestamps, no '=' value key, no '!'/'&'/'*' plain scalars as YAML tags.
+_SafeLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in rules if tag in _ALLOWED_TAGS]
+    for first, rules in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_SafeLoader.add_implicit_resolver(_YAML + "float", _FLOAT_12, list("-+0123456789."))
+
+
+def _check_graph(root: Any) -> None:
+    """Refuse tags other than the plain ones, nesting beyond MAX_DEPTH with aliases expanded,
+    and aliases whose expansion adds more than MAX_ALIAS_NODES nodes."""
+    size: dict[int, int] = {}
+    height: dict[int, int] = {}
+
+    def visit(node: Any, depth: int) -> None:
+        if node.tag not in _ALLOWED_TAGS:
+            raise _RefusedYAML(None, None, f"tag {show_value(node.tag, 60)} is not allowed "
+                               "(plain values, lists and mappings only)", node.start_mark)
+        if isinstance(node, yaml.ScalarNode):
+            size[id(node)], height[id(node)] = 1, 1
+            return
+        children = ([c for pair in node.value for c in pair]
+                    if isinstance(node, yaml.MappingNode) else list(node.value))
+        total, tallest = 1, 0
+        for child in children:
+            if id(child) not in size:
+                if depth + 1 > MAX_DEPTH:
+                    raise _RefusedYAML(None, None, f"nesting deeper than {MAX_DEPTH} levels "
+                                       "(aliases expanded)", child.start_mark)
+                visit(child, depth + 1)
+            if depth + height[id(child)] > MAX_DEPTH:
+                raise _RefusedYAML(None, None, f"nesting deeper than {MAX_DEPTH} levels "
+                                   "(aliases expanded)", child.start_mark)
+            total += size[id(child)]
+            tallest = max(tallest, height[id(child)])
+            if total - len(size) > MAX_ALIAS_NODES:
+                raise _RefusedYAML(None, None, f"aliases expand to more than "
+                                   f"{MAX_ALIAS_NODES} extra nodes", child.start_mark)
+        size[id(node)], height[id(node)] = total, tallest + 1
+
+    visit(root, 1)
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """Where and what of a YAML error, one line."""
+    if isinstance(exc, yaml.reader.ReaderError):
+        return (f"at character {exc.position + 1}: unacceptable character "
+                f"#x{exc.character:04x}" if isinstance(exc.character, int)
+                else f"at byte {exc.position + 1}: {exc.reason}")
+    mark = getattr(exc, "problem_mark", None)
+    where = f"at line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+    problem = getattr(exc, "problem", None) or "invalid YAML"
+    return where + one_line(problem, 150)
+
 
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
-    """Parse a YAML file that must hold a mapping at the top level.
+    """Parse a YAML file that must hold a mapping at the top level, with the safe loader.
 
     Parameters
     ----------
@@ -35,23 +216,53 @@ def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     BallbotInputError
-        If the file cannot be read, is not valid YAML, or is not a mapping.
+        One line, if the file cannot be read, is too large, binary or not UTF-8, is not valid
+        YAML, breaks a limit of the loader (see the module docstring), or is not a mapping.
     """
     p = Path(path)
+    shown = short_path(p)
     try:
-        text = p.read_text(encoding="utf-8")
+        with p.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise BallbotInputError(f"{p}: cannot read file: {exc.strerror}") from None
+        raise BallbotInputError(f"{shown}: cannot read file: {exc.strerror or exc}") from None
+    except ValueError as exc:  # e.g. a NUL character in the name
+        raise BallbotInputError(f"{shown}: cannot read file: {exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise BallbotInputError(f"{shown}: file larger than {MAX_FILE_BYTES // 1024} KiB: "
+                                "not a robot, scenario or sweep file")
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        raise BallbotInputError(f"{shown}: binary file (NUL byte at offset {nul}): a YAML text "
+                                "file is required")
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BallbotInputError(f"{shown}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at "
+                                f"offset {exc.start}): save the file as UTF-8") from None
+    # A run of openers deeper than the limit is refused before the scanner, whose look-ahead
+    # over a long run of '[' costs about a second.
+    deep = _OPENERS.search(text)
+    if deep is not None:
+        line = text.count("\n", 0, deep.start()) + 1
+        raise BallbotInputError(f"{shown}: not valid YAML at line {line}: nesting deeper than "
+                                f"{MAX_DEPTH} levels")
+    loader = None
+    try:
+        loader = _SafeLoader(text)
+        data = loader.get_single_data()
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise BallbotInputError(f"{p}: not valid YAML{where}: {problem}") from None
+        raise BallbotInputError(f"{shown}: not valid YAML {_yaml_problem(exc)}") from None
+    except RecursionError:
+        raise BallbotInputError(f"{shown}: not valid YAML: nesting too deep") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+    if data is None:
+        raise BallbotInputError(f"{shown}: the file is empty: a mapping of fields is required")
     if not isinstance(data, dict):
         raise BallbotInputError(
-            f"{p}: top level is {type(data).__name__}: a mapping of fields is required"
+            f"{shown}: top level is {type(data).__name__}: a mapping of fields is required"
         )
     return data
 
@@ -115,7 +326,8 @@ class Fields:
         if not isinstance(value, str):
             raise self.error(key, value, "a string is required")
         if choices and value not in choices:
-            raise self.error(key, value, "allowed: " + ", ".join(choices))
+            raise self.error(key, value, "allowed: " + listing(choices)
+                             + did_you_mean(value, choices))
         return value
 
     def number(
@@ -141,6 +353,10 @@ class Fields:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(key, value, "an integer is required")
         if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+            if maximum is None:
+                raise self.error(key, value, f"an integer >= {minimum} is required")
+            if minimum is None:
+                raise self.error(key, value, f"an integer <= {maximum} is required")
             raise self.error(key, value, f"an integer in [{minimum}, {maximum}] is required")
         return value
 
@@ -172,7 +388,10 @@ class Fields:
     def _check_number(self, key, value, minimum, maximum, positive, unit) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(key, value, "a number is required" + (f" (in {unit})" if unit else ""))
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an integer beyond the float range
+            v = math.inf
         bad = (
             not math.isfinite(v)
             or (positive and v <= 0.0)
@@ -199,8 +418,8 @@ class Fields:
         """Raise for the first key that no accessor read."""
         for key in self.data:
             if key not in self._used:
-                allowed = ", ".join(sorted(self._used)) or "no fields"
+                allowed = listing(sorted(self._used)) or "no fields"
                 raise FieldError(
                     self.source, self.path(str(key)), self.data[key],
-                    f"unknown field (allowed here: {allowed})",
+                    f"unknown field{did_you_mean(key, self._used)} (allowed here: {allowed})",
                 )
