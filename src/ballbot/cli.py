@@ -1,7 +1,10 @@
 """Command-line interface: a thin shell over library calls.
 
-Every command that prints numbers takes ``--format json``. A user's mistake (bad file, unknown
-name, bad value) prints one line on stderr and exits with status 2, never a traceback.
+Every command that prints numbers takes ``--format json``. Exit status: 0 success; 1 a run
+that ended with status fell, diverged or failed (said in its summary); 2 a user's mistake (bad
+file, unknown name, bad value, a run beyond the size limit without ``--force``): one line on
+stderr, never a traceback; 3 an internal error (a bug in ballbot): one line asking to report it
+(``BALLBOT_DEBUG=1`` shows the traceback); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,6 +23,10 @@ import numpy as np
 from ballbot.errors import BallbotInputError
 
 EXIT_USER_ERROR = 2
+EXIT_INTERNAL_ERROR = 3
+DEBUG_ENV = "BALLBOT_DEBUG"
+"""Environment variable: set (to anything but ``0`` or empty) to get the traceback of an
+internal error instead of the one-line report."""
 
 
 def _to_jsonable(obj: Any) -> Any:
@@ -210,6 +218,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         scenario = load_scenario(args.scenario)
         if args.model:
             scenario = scenario.with_model(args.model)
+        if not args.force:
+            from ballbot.runcost import check_run_cost
+
+            check_run_cost(scenario)
         summary, _ = run_and_write(scenario, Path(args.out), plots=plots)
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
@@ -337,6 +349,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if value is not None and value < low:
             raise BallbotInputError(f"{flag} {value}: an integer >= {low} is required")
     spec = load_sweep(args.spec)
+    if args.force:
+        from dataclasses import replace
+
+        spec = replace(spec, run_limit=False)
+    else:
+        from ballbot.runcost import check_run_cost
+
+        for sc in spec.controller_scenarios:
+            check_run_cost(sc, spec.source_file)
     if args.replay is not None:
         summary, _ = replay_run(spec, args.replay, Path(args.out), plots=not args.no_plots)
         _emit(args, summary)
@@ -379,6 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ballbot",
         description="Model, simulate and control ball-balancing robots (ballbots).",
+        epilog="exit status: 0 ok; 1 a run fell, diverged or failed (see its summary); 2 a "
+               "mistake in the input (one line on stderr); 3 an internal error (a bug: please "
+               f"report it; {DEBUG_ENV}=1 shows the traceback); 130 interrupted",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -422,6 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=("planar", "3d"), default=None,
                    help="override the scenario's plant model")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--force", action="store_true",
+                   help="run even if the run is predicted beyond the size limit (1e6 controller "
+                        "samples or 2e6 integrator steps, docs/scenario-file.md)")
     p = add("demo", cmd_demo, "run the Pham et al. scenarios and write results and plots")
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
     p.add_argument("--model", choices=("planar", "3d"), default="planar",
@@ -489,11 +516,22 @@ def build_parser() -> argparse.ArgumentParser:
                         "installed, else reference)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no text summary")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--force", action="store_true",
+                   help="run even runs predicted beyond the size limit (1e6 controller samples "
+                        "or 2e6 integrator steps each, docs/sweep-file.md); without it the base "
+                        "scenario is refused and a sampled run beyond it is recorded invalid")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ballbot`` console script."""
+    """Entry point of the ``ballbot`` console script.
+
+    Returns the exit status: 0, 1 (a run ended fell, diverged or failed), 2 (a user's
+    mistake, one line), 3 (an internal error, one line; :data:`DEBUG_ENV` shows the
+    traceback) or 130 (interrupted).
+    """
+    from ballbot.errors import one_line, short_path
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -505,13 +543,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader (e.g. `| head`) went away: nothing more to say.
         sys.stderr.close()
         return 0
-    except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"ballbot: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("ballbot: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:
+        where = f"{short_path(exc.filename)}: " if exc.filename else ""
+        print(f"ballbot: error: {one_line(where + str(exc.strerror or exc))}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except Exception as exc:  # a bug: one line, never a traceback for a user's file
+        if os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+            raise
+        what = one_line(f"{type(exc).__name__}: {exc}", 160)
+        print(f"ballbot: internal error: {what}: a bug in ballbot, please report it with the "
+              f"command and its input files ({DEBUG_ENV}=1 shows the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
     return int(code or 0)
 
 

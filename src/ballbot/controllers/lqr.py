@@ -221,7 +221,8 @@ def _check_problem(
         )
     bad = _unstabilisable_modes(A, B, discrete)
     if bad:
-        modes = ", ".join(f"{lam:.4g}" for lam in bad)
+        modes = ", ".join(f"{lam:.4g}" for lam in bad[:4]) + (
+            f" and {len(bad) - 4} more" if len(bad) > 4 else "")
         raise ValueError(
             f"{who}: (A, B) is not stabilisable: uncontrollable unstable mode(s) {modes}"
         )

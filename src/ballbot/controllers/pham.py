@@ -31,8 +31,9 @@ import numpy as np
 
 from ballbot.controllers.base import ReferenceSample
 from ballbot.controllers.discrete import pushes_into_limit, wrap_angle, zoh
-from ballbot.controllers.lqr import lqr
+from ballbot.controllers.lqr import is_stabilisable, lqr
 from ballbot.drives import pham_motor_torque_matrix
+from ballbot.errors import BallbotInputError
 from ballbot.models.states import IX, N_X, STATE_NAMES, STATE_UNITS
 from ballbot.params import RobotParams
 
@@ -247,6 +248,10 @@ class YawDesign:
         Continuous closed-loop eigenvalues [1/s].
     eig_sampled : ndarray, shape (2,)
         Eigenvalues of the sampled loop at ``dt``.
+    active : bool
+        False when the drive has no yaw torque (``b = 0``, e.g. an inverse mouse-ball drive)
+        and no gains were given: then there is no yaw loop (``K_pz = K_dz = 0``) and the yaw
+        is left free.
     """
 
     b: float
@@ -258,6 +263,7 @@ class YawDesign:
     zeta: float | None
     eig_design: np.ndarray
     eig_sampled: np.ndarray
+    active: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description."""
@@ -272,6 +278,7 @@ class YawDesign:
             "zeta": self.zeta,
             "eig_design": _complex_list(self.eig_design),
             "eig_sampled": _complex_list(self.eig_sampled),
+            "active": self.active,
         }
 
 
@@ -490,7 +497,15 @@ def design_pham_double_loop(
     Raises
     ------
     ValueError
-        For bad shapes or gains, g(0) = 0, or an outer-loop problem without a stabilising LQR.
+        For bad shapes or gains.
+    BallbotInputError
+        (a ValueError) One line naming the robot, when its parameters admit no design: a
+        non-finite linearisation, g(0) = 0, or a plane that is not stabilisable.
+
+    Notes
+    -----
+    A drive without yaw torque (the yaw row's ``b = 0``, e.g. an inverse mouse-ball drive)
+    gets no yaw loop unless ``yaw`` gains are given: the yaw is left free and ``notes`` says so.
     """
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt must be a positive number of seconds, got {dt}")
@@ -510,6 +525,9 @@ def design_pham_double_loop(
             raise ValueError(f"linear model states {got} differ from {STATE_NAMES}")
     Bv = virtual_input_matrix(robot, linear_model.B)
     T = pham_motor_torque_matrix(robot)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(Bv))):
+        raise BallbotInputError(f"{robot.name}: the model linearised at upright is not finite "
+                                "with these parameters: no double-loop design")
 
     if f0 is None:
         f0 = (0.0, 0.0)
@@ -529,9 +547,12 @@ def design_pham_double_loop(
         Q_def, R_def = PUBLISHED_WEIGHTS[name]
         Q = _weight_matrix(Q_def if Q_in is None else Q_in, name)
         R = float(R_def if R_in is None else R_in)
-        planes[name] = _design_plane(
-            layout, A, Bv, pi_gains, omega_n, xi, Q, R, dt, f0_by_plane[name]
-        )
+        try:
+            planes[name] = _design_plane(
+                layout, A, Bv, pi_gains, omega_n, xi, Q, R, dt, f0_by_plane[name]
+            )
+        except _NoDesign as exc:
+            raise BallbotInputError(f"{robot.name}: {exc}") from None
         p = planes[name]
         if not p.inner_loop_negative_feedback:
             notes.append(
@@ -539,6 +560,9 @@ def design_pham_double_loop(
                 f"K_i = {p.K_i:.4g}); only the outer loop stabilises it"
             )
     yaw_design = _design_yaw(A, Bv, yaw, yaw_omega, yaw_zeta, dt)
+    if not yaw_design.active:
+        notes.append("yaw: the drive has no yaw torque (b = 0), so there is no yaw loop: the "
+                     "yaw is left free (give yaw gains to set K_pz, K_dz anyway)")
     return PhamDoubleLoopDesign(
         robot_name=robot.name,
         dt=float(dt),
@@ -600,14 +624,20 @@ def _design_plane(
     A4 = A[np.ix_(idx, idx)]
     B4 = Bv[idx, layout.virtual_column]
     g0 = float(B4[2])
+    words = _PLANE_WORDS[layout.name]
     if g0 == 0.0:
-        raise ValueError(f"{layout.name}: g(0) = 0, the virtual torque does not move the ball")
+        raise _NoDesign(f"the {words} plane: g(0) = 0, the virtual torque does not move the "
+                        "ball with these parameters")
     K_p, K_i, source = _plane_pi_gains(pi_gains, layout.name, g0, omega_n, xi)
     A_aug, B_aug = augmented_model(A4, B4, K_p, K_i)
+    if not is_stabilisable(A_aug, B_aug.reshape(5, 1)):
+        raise _NoDesign(f"the {words} plane is not stabilisable with these parameters (its "
+                        "outer loop has an uncontrollable unstable mode)")
     try:
         K, S, E = lqr(A_aug, B_aug, Q, R)
     except ValueError as exc:
-        raise ValueError(f"{layout.name} outer loop: {exc}") from None
+        raise _NoDesign(f"the {words} plane has no LQR outer loop with these parameters "
+                        f"({str(exc).removeprefix('lqr: ')})") from None
     K = K.ravel()
     eig_sampled = np.linalg.eigvals(_sampled_plane_matrix(A4, B4, K_p, K_i, K, dt))
     state_names = tuple(STATE_NAMES[i] for i in idx)
@@ -638,6 +668,13 @@ def _design_plane(
     )
 
 
+_PLANE_WORDS = {"yz": "y-z (roll)", "xz": "x-z (pitch)"}
+
+
+class _NoDesign(ValueError):
+    """A plane without a design for these robot parameters (the caller names the robot)."""
+
+
 def _sampled_plane_matrix(
     A4: np.ndarray, B4: np.ndarray, K_p: float, K_i: float, K: np.ndarray, dt: float
 ) -> np.ndarray:
@@ -665,9 +702,12 @@ def _design_yaw(
     i_psi, i_rate = IX["psi"], IX["psi_dot"]
     b = float(Bv[i_rate, 2])
     a_psi, a_rate = float(A[i_rate, i_psi]), float(A[i_rate, i_rate])
+    active = True
+    if gains is None and abs(b) <= 1e-12 * float(np.abs(Bv).max()):
+        # no yaw torque (an inverse mouse-ball drive): no yaw loop, the yaw is left free
+        b, active = 0.0, False
+        gains = (0.0, 0.0)
     if gains is None:
-        if b == 0.0:
-            raise ValueError("yaw: the plant's yaw row has no tau_z input; give yaw=(K_pz, K_dz)")
         if omega <= 0.0 or zeta <= 0.0:
             raise ValueError(f"yaw_omega and yaw_zeta must be > 0, got {omega}, {zeta}")
         # psi'' = a_psi psi + a_rate psi' + b (K_pz psi + K_dz psi')
@@ -684,7 +724,7 @@ def _design_yaw(
     return YawDesign(
         b=b, a_psi=a_psi, a_rate=a_rate, K_pz=float(K_pz), K_dz=float(K_dz), omega=w, zeta=z,
         eig_design=_frozen(np.linalg.eigvals(A2).astype(complex)),
-        eig_sampled=_frozen(np.linalg.eigvals(Md).astype(complex)),
+        eig_sampled=_frozen(np.linalg.eigvals(Md).astype(complex)), active=active,
     )
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.errors import BallbotInputError
+from ballbot.errors import BallbotInputError, did_you_mean, short_path
 from ballbot.models.states import N_X
 from ballbot.params import RobotParams
 from ballbot.yamlfields import Fields
@@ -70,7 +70,8 @@ def get_kind(name: str) -> ControllerKind:
         return CONTROLLERS[name]
     except KeyError:
         raise BallbotInputError(
-            f"unknown controller '{name}' (allowed: {', '.join(CONTROLLERS)})") from None
+            f"unknown controller '{short_path(name)}'{did_you_mean(name, CONTROLLERS)} "
+            f"(allowed: {', '.join(CONTROLLERS)})") from None
 
 
 def parse_params(name: str, robot: RobotParams, params: Any, source: str = "<parameters>",
@@ -103,8 +104,22 @@ def design_controller(name: str, robot: RobotParams, *, model: str | None = None
     """
     kind = get_kind(name)
     kwargs = parse_params(name, robot, params, source)
-    return kind.design(robot, model or kind.design_model, kwargs,
-                       kind.default_dt if dt is None else dt)
+    try:
+        return kind.design(robot, model or kind.design_model, kwargs,
+                           kind.default_dt if dt is None else dt)
+    except (ValueError, ArithmeticError) as exc:
+        raise design_error(robot, name, exc) from None
+
+
+def design_error(robot: RobotParams, name: str, exc: Exception) -> BallbotInputError:
+    """The one-line error of a design that failed for a robot's parameters, naming the robot
+    (a valid but extreme robot, e.g. a tiny body mass, can have no stabilising design)."""
+    text = str(exc)
+    if isinstance(exc, BallbotInputError):
+        return exc if robot.name in text else BallbotInputError(f"{robot.name}: {text}")
+    what = text if type(exc) is ValueError else f"{type(exc).__name__}: {text}"
+    return BallbotInputError(f"{robot.name}: the {name} design fails with these parameters "
+                             f"({what})")
 
 
 def build_controller(name: str, robot: RobotParams, *, model: str | None = None,

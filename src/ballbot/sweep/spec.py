@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.builtins import builtin_names, resolve
+from ballbot.builtins import builtin_names, is_file, resolve
 from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
 from ballbot.errors import BallbotInputError, FieldError
 from ballbot.models.states import IX, STATE_NAMES
@@ -704,6 +704,12 @@ class SweepSpec:
     spec_hash : str
         SHA-256 of everything that determines the runs' results (not ``name``,
         ``description`` or ``success``): a results folder is resumed only with the same hash.
+    noise_seed : str
+        See :data:`NOISE_SEEDS`.
+    run_limit : bool
+        A sampled run predicted beyond :data:`ballbot.runcost.MAX_SAMPLES` or
+        :data:`~ballbot.runcost.MAX_STEPS` is invalid (default); False (``ballbot sweep
+        --force``) runs it. Not part of ``spec_hash``.
     """
 
     name: str
@@ -721,6 +727,7 @@ class SweepSpec:
     success: dict[str, float]
     spec_hash: str
     noise_seed: str = "per-sample"
+    run_limit: bool = True
 
     @property
     def has_sensor_noise(self) -> bool:
@@ -837,6 +844,13 @@ class SweepSpec:
             scenario = _finish(draft, base, where)
         except BallbotInputError as exc:
             return RunCase(run, sample, label, columns, None, None, invalid=str(exc))
+        if self.run_limit and any(p.target.kind in ("top", "robot") for p in self.parameters):
+            from ballbot.runcost import check_run_cost
+
+            try:  # only sampled durations, sample times and robots change the run's size
+                check_run_cost(scenario, where)
+            except BallbotInputError as exc:
+                return RunCase(run, sample, label, columns, None, None, invalid=str(exc))
         if self.has_sensor_noise:
             scenario = replace(scenario, seed=columns["sensors.seed"])
         design = scenario if self.design == "perturbed" else replace(scenario, robot=base.robot)
@@ -1025,14 +1039,14 @@ def _read_base_scenario(top: Fields, base_dir: Path | None) -> tuple[Scenario, A
         raise top.error("scenario", raw, "a built-in scenario name, a path to a scenario file, "
                         "or an inline scenario mapping is required")
     ref = raw
-    if base_dir is not None and not Path(ref).is_absolute() and (base_dir / ref).is_file():
+    if base_dir is not None and not Path(ref).is_absolute() and is_file(base_dir / ref):
         ref = str(base_dir / ref)
     try:
         scenario = load_scenario(ref)
     except BallbotInputError as exc:
         raise top.error("scenario", raw, str(exc)) from None
     path = Path(scenario.source_file)
-    data = load_yaml_mapping(path) if path.is_file() else raw
+    data = load_yaml_mapping(path) if is_file(path) else raw
     return scenario, data
 
 
@@ -1084,10 +1098,15 @@ def _fixed_value(value: Any, target: Target) -> Any:
 
 
 def _number(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
-            float(value)):
+    if isinstance(value, bool) or not isinstance(value, int | float):
         raise BallbotInputError("a finite number is required")
-    return float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond the float range
+        v = math.inf
+    if not math.isfinite(v):
+        raise BallbotInputError("a finite number is required")
+    return v
 
 
 def _parse_vary(top: Fields, scenarios: list[Scenario]) -> tuple[Parameter, ...]:
