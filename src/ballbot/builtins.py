@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from ballbot.errors import BallbotInputError, did_you_mean, listing, short_path
+from ballbot.errors import UnknownNameError, did_you_mean, listing
 
 
 def builtin_dir(kind: str) -> Path:
@@ -53,11 +53,9 @@ def resolve(kind: str, name_or_path: str | Path, what: str) -> Path:
         found = path.is_file()
     except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        raise BallbotInputError(f"unknown {what} '{short_path(text)}': not a built-in {what}, "
-                                f"and not a file ({reason})") from None
+        raise UnknownNameError(what, text, f"not a built-in {what}, and not a file "
+                               f"({reason})") from None
     if found:
         return path
-    raise BallbotInputError(
-        f"unknown {what} '{short_path(text)}': not a file and not a built-in {what}"
-        f"{did_you_mean(text, names)} (built-in: {listing(names)})"
-    )
+    raise UnknownNameError(what, text, f"not a file and not a built-in {what}"
+                           f"{did_you_mean(text, names)} (built-in: {listing(names)})")

@@ -447,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override the scenario's plant model")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--force", action="store_true",
-                   help="run even if the run is predicted beyond the size limit (1e6 controller "
+                   help="run even if the run is predicted beyond the size limit (5e5 controller "
                         "samples or 2e6 integrator steps, docs/scenario-file.md)")
     p = add("demo", cmd_demo, "run the Pham et al. scenarios and write results and plots")
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
@@ -517,7 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no text summary")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--force", action="store_true",
-                   help="run even runs predicted beyond the size limit (1e6 controller samples "
+                   help="run even runs predicted beyond the size limit (5e5 controller samples "
                         "or 2e6 integrator steps each, docs/sweep-file.md); without it the base "
                         "scenario is refused and a sampled run beyond it is recorded invalid")
     return parser

@@ -111,6 +111,30 @@ class BallbotInputError(ValueError):
         super().__init__(one_line(message))
 
 
+class UnknownNameError(BallbotInputError):
+    """A name that is neither a built-in item nor a file.
+
+    Parameters
+    ----------
+    what : str
+        The kind of item (``robot``, ``scenario``, ``sweep``).
+    name : str
+        The name as given.
+    reason : str
+        Why it is not found, with the closest built-in names (without the name itself, so a
+        caller that shows the name already can use it as the "allowed" part).
+    """
+
+    def __init__(self, what: str, name: str, reason: str) -> None:
+        self.what = what
+        self.name = name
+        self.reason = reason
+        super().__init__(f"unknown {what} '{short_path(name)}': {reason}")
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.what, self.name, self.reason))
+
+
 class FieldError(BallbotInputError):
     """A field of a YAML file is invalid.
 

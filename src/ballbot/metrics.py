@@ -389,9 +389,28 @@ def _distance_to_polyline(points: np.ndarray, vertices: np.ndarray) -> np.ndarra
     longer than a cap L. The nearest vertex gives an upper bound d_v of the distance; a piece
     that can be closer has its midpoint within d_v + L/2 of the point, so only those pieces,
     found with a k-d tree, are measured exactly.
+
+    The coordinates are scaled by their largest magnitude first (distances scale with them),
+    so huge or tiny positions neither overflow nor underflow; a point with a non-finite
+    coordinate gets nan, a non-finite vertex is left out of the polyline (nan everywhere if
+    none is left).
     """
     from scipy.spatial import cKDTree
 
+    points = np.asarray(points, dtype=float)
+    vertices = np.asarray(vertices, dtype=float)
+    finite = np.all(np.isfinite(points), axis=1)
+    vertices = vertices[np.all(np.isfinite(vertices), axis=1)]
+    if vertices.shape[0] == 0 or not np.all(finite):
+        out = np.full(points.shape[0], math.nan)
+        if vertices.shape[0] and np.any(finite):
+            out[finite] = _distance_to_polyline(points[finite], vertices)
+        return out
+    scale = float(max(np.abs(points).max(initial=0.0), np.abs(vertices).max()))
+    if scale == 0.0:
+        return np.zeros(points.shape[0])
+    if not 1e-100 < scale < 1e100:
+        return scale * _distance_to_polyline(points / scale, vertices / scale)
     a, b = vertices[:-1], vertices[1:]
     lengths = np.linalg.norm(b - a, axis=1)
     keep = lengths > 0.0

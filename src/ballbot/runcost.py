@@ -9,10 +9,15 @@ eigenvalue magnitude of the linearised ODE at upright and ``c`` the integrator's
 bound on the negative real axis (about 3.3 for RK45, 6 for DOP853). ``lsoda`` switches to a
 stiff method, ``rk4`` takes a fixed number of steps per sample.
 
-``ballbot simulate`` and ``ballbot sweep`` refuse a run beyond :data:`MAX_SAMPLES` samples or
-:data:`MAX_STEPS` predicted integrator steps with one line saying how to go on, unless given
-``--force`` (docs/scenario-file.md, "Run size"). The prediction is an estimate (the linearised
-ODE at upright, without saturation); it errs on the side of running.
+A model whose mass matrix at upright is ill-conditioned (condition number beyond
+:data:`MAX_CONDITION`, e.g. a wheel radius of a nanometre, whose reflected inertia is 1e16
+times the body's) makes every integrator crawl too: its accelerations carry rounding noise of
+the size of the solution, and the error control halves the step until it fits the noise.
+
+``ballbot simulate`` and ``ballbot sweep`` refuse a run beyond :data:`MAX_SAMPLES` samples,
+:data:`MAX_STEPS` predicted integrator steps or :data:`MAX_CONDITION` with one line saying how to
+go on, unless given ``--force`` (docs/scenario-file.md, "Run size"). The prediction is an
+estimate (the linearised ODE at upright, without saturation); it errs on the side of running.
 """
 
 from __future__ import annotations
@@ -25,11 +30,15 @@ import numpy as np
 
 from ballbot.errors import BallbotInputError, short_path
 
-MAX_SAMPLES = 1_000_000
+MAX_SAMPLES = 500_000
 """Most controller samples of one run without ``--force``."""
 
 MAX_STEPS = 2_000_000
 """Most predicted integrator steps of one run without ``--force``."""
+
+MAX_CONDITION = 1e12
+"""Largest condition number of the plant's mass matrix at upright without ``--force`` (beyond
+it fewer than 4 of a double's 16 digits of the accelerations are left)."""
 
 # Stability bound |h lambda| of the explicit error-controlled methods on the negative real axis
 # (Hairer & Wanner, Solving ODEs II, fig. IV.2.1/IV.2.2: about 3.3 for Dormand-Prince 5(4),
@@ -53,17 +62,22 @@ class RunCost:
         could not be computed).
     source : str
         What sets ``rate``, in words.
+    condition : float
+        Condition number of the plant's mass matrix at upright (``nan`` if unknown).
     """
 
     samples: int
     steps: float
     rate: float
     source: str
+    condition: float = math.nan
 
     @property
     def within_limits(self) -> bool:
-        """Whether the run is within :data:`MAX_SAMPLES` and :data:`MAX_STEPS`."""
-        return self.samples <= MAX_SAMPLES and self.steps <= MAX_STEPS
+        """Whether the run is within :data:`MAX_SAMPLES`, :data:`MAX_STEPS` and
+        :data:`MAX_CONDITION`."""
+        return (self.samples <= MAX_SAMPLES and self.steps <= MAX_STEPS
+                and not self.condition > MAX_CONDITION)
 
 
 def predict_run_cost(scenario: Any) -> RunCost:
@@ -82,29 +96,56 @@ def predict_run_cost(scenario: Any) -> RunCost:
     samples = max(1, math.ceil(ratio - 1e-9)) if math.isfinite(ratio) and ratio < 1e18 else \
         10**18
     method = scenario.integrator
+    try:
+        plant = _plant(scenario)
+    except Exception:  # a model that cannot be built: the run itself reports it
+        plant = None
+    condition = mass_matrix_condition(plant)
     if method == "rk4":
-        return RunCost(samples, float(samples) * _RK4_SUBSTEPS, math.nan, "")
+        return RunCost(samples, float(samples) * _RK4_SUBSTEPS, math.nan, "", condition)
     if method not in _STABILITY:  # lsoda: stiff-capable, about a step per sample and more
-        return RunCost(samples, float(samples), math.nan, "")
-    rate, source = fastest_rate(scenario)
+        return RunCost(samples, float(samples), math.nan, "", condition)
+    rate, source = fastest_rate(scenario, plant)
     stiff = float(scenario.duration) * rate / _STABILITY[method] if math.isfinite(rate) else (
         math.inf if rate == math.inf else 0.0)
-    return RunCost(samples, float(samples) + stiff, rate, source)
+    return RunCost(samples, float(samples) + stiff, rate, source, condition)
 
 
-def fastest_rate(scenario: Any) -> tuple[float, str]:
+def _plant(scenario: Any) -> Any:
+    from ballbot.controllers.registry import build_design_plant
+
+    return build_design_plant(scenario.robot, scenario.model)
+
+
+def mass_matrix_condition(plant: Any) -> float:
+    """Condition number of a plant's mass matrix at upright (``nan`` if there is no plant, it
+    has no mass matrix, or it cannot be computed)."""
+    try:
+        M = np.asarray(plant.mass_matrix(np.zeros(len(plant.state))), dtype=float)
+        with np.errstate(all="ignore"):
+            return float(np.linalg.cond(M)) if np.all(np.isfinite(M)) else math.inf
+    except Exception:  # no mass matrix, or a model that cannot be built: no prediction
+        return math.nan
+
+
+def fastest_rate(scenario: Any, plant: Any = None) -> tuple[float, str]:
     """Largest eigenvalue magnitude [1/s] of the scenario's linearised ODE at upright, and what
     sets it: the plant (with the actuators' back-EMF damping) or the actuators' own states.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    plant : Plant, optional
+        The scenario's plant, if already built.
 
     Returns ``(nan, '')`` if the plant cannot be built or linearised (the run itself then
     reports what is wrong).
     """
     from ballbot.analysis.linearize import linearize
-    from ballbot.controllers.registry import build_design_plant
     from ballbot.sensors import wheel_speed_function
 
     try:
-        plant = build_design_plant(scenario.robot, scenario.model)
+        plant = _plant(scenario) if plant is None else plant
         with np.errstate(all="ignore"):
             lin = linearize(plant)
             A, B = np.array(lin.A, dtype=float), np.array(lin.B, dtype=float)
@@ -153,12 +194,11 @@ def _with_actuators(A: np.ndarray, B: np.ndarray, W: np.ndarray, act: Any,
     inductive, backlash = bool(act.inductive), bool(act.has_backlash)
     L = float(m.inductance)
     if inductive:
-        rates.append((R / L, f"the motors' electrical time constant L/R = {L / R:.3g} s"))
+        rates.append((R / L, f"the motors' L/R = {L / R:.2g} s"))
     if backlash:
         J, k, c = float(act.rotor_inertia), float(act.gear_stiffness), float(act.gear_damping)
-        rates.append((math.sqrt(k / J), "the gear spring, sqrt(gear_stiffness / rotor_inertia) "
-                      f"= {math.sqrt(k / J):.3g} rad/s"))
-        rates.append((c / J, f"the gear damping, gear_damping / rotor_inertia = {c / J:.3g} 1/s"))
+        rates.append((math.sqrt(k / J), "the gear spring on the rotor inertia"))
+        rates.append((c / J, "the gear damping on the rotor inertia"))
     n_z = n_x + n * (int(inductive) + 2 * int(backlash))
     i_c = n_x
     i_gap = n_x + (n if inductive else 0)
@@ -207,13 +247,17 @@ def check_run_cost(scenario: Any, where: str | None = None) -> RunCost:
     name = short_path(where or scenario.source_file or scenario.name)
     if cost.samples > MAX_SAMPLES:
         raise BallbotInputError(
-            f"{name}: the run would take {cost.samples:.3g} controller samples (duration "
-            f"{scenario.duration:g} s / sample_time {scenario.sample_time:g} s), more than the "
-            f"limit of {MAX_SAMPLES:.0e}: raise sample_time, shorten duration, or pass --force")
+            f"{name}: the run would take {cost.samples:.2g} controller samples (duration "
+            f"{scenario.duration:g} s / sample_time {scenario.sample_time:g} s; limit "
+            f"{MAX_SAMPLES:.0e}): raise sample_time, shorten duration, or pass --force")
     if cost.steps > MAX_STEPS:
         raise BallbotInputError(
-            f"{name}: the run would take about {cost.steps:.2g} {scenario.integrator} steps "
-            f"(its fastest rate, {cost.rate:.3g} 1/s, is {cost.source}), more than the limit "
-            f"of {MAX_STEPS:.0e}: use integrator lsoda (stiff), change the fast parameter, or "
-            "pass --force")
+            f"{name}: the run would take about {cost.steps:.1e} {scenario.integrator} steps "
+            f"(limit {MAX_STEPS:.0e}; fastest rate {cost.rate:.2g} 1/s: {cost.source}): use "
+            "integrator lsoda (stiff), change that parameter, or pass --force")
+    if cost.condition > MAX_CONDITION:
+        raise BallbotInputError(
+            f"{name}: the robot's mass matrix has condition number {cost.condition:.1e} (limit "
+            f"{MAX_CONDITION:.0e}): the integrator would work on rounding noise; check the "
+            "robot's values or pass --force")
     return cost

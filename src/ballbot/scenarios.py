@@ -8,7 +8,9 @@ A scenario is data (docs/scenario-file.md). :func:`load_scenario` validates a fi
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +18,7 @@ import numpy as np
 
 from ballbot.builtins import builtin_names, is_file, resolve
 from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
-from ballbot.errors import BallbotInputError
+from ballbot.errors import BallbotInputError, FieldError, UnknownNameError
 from ballbot.models.states import COORDINATES, N_X, STATE_NAMES
 from ballbot.params import RobotParams
 from ballbot.robotfile import MAX_ENCODER_COUNTS, load_robot
@@ -169,6 +171,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>",
         robot_ref = str(base_dir / robot_path)
     try:
         robot = load_robot(robot_ref)
+    except UnknownNameError as exc:
+        raise top.error("robot", robot_ref, exc.reason) from None
     except BallbotInputError as exc:
         raise top.error("robot", robot_ref, str(exc)) from None
     model = top.string("model", "planar", choices=MODELS)
@@ -236,10 +240,29 @@ def _parse_initial_state(f: Fields) -> np.ndarray:
     return x0
 
 
+def _checked(f: Fields, build: Callable[[], Any]) -> Any:
+    """Build a model object from values read from ``f``. A BallbotInputError that the
+    constructor raises for their combination (e.g. an infinite speed from a huge side and a
+    tiny period) becomes a FieldError naming the file and the section."""
+    try:
+        return build()
+    except FieldError:
+        raise
+    except BallbotInputError as exc:
+        raise FieldError(f.source, f.prefix or "<top>", dict(f.data), str(exc)) from None
+
+
 def _parse_reference(f: Fields, refs: Any) -> Any:
     kind = f.string("kind", choices=("hold", "step", "ramp", "waypoints", "steps", "line",
                                      "circle", "square", "joystick"))
     yaw = math.radians(f.number("yaw_deg", 0.0, minimum=-3600.0, maximum=3600.0, unit="deg"))
+    out = _checked(f, lambda: _reference(f, refs, kind, yaw))
+    f.finish()
+    return out
+
+
+def _reference(f: Fields, refs: Any, kind: str, yaw: float) -> Any:
+    """The reference of a kind from the fields of ``f`` (see :func:`_parse_reference`)."""
     if kind == "hold":
         out = refs.Hold(position=f.vector("position", 2, [0.0, 0.0], unit="m"), yaw=yaw)
     elif kind == "step":
@@ -294,7 +317,6 @@ def _parse_reference(f: Fields, refs: Any) -> Any:
         except (TypeError, ValueError):
             raise f.error("points", points, "a list of [x, y] points in m is required") from None
         out = refs.Waypoints(points=arr, speed=f.number("speed", positive=True, unit="m/s"))
-    f.finish()
     return out
 
 
@@ -333,12 +355,14 @@ def _parse_disturbances(top: Fields, dist: Any) -> tuple[Any, ...]:
         start = f.number("start", minimum=0.0, unit="s")
         duration = f.number("duration", positive=True, unit="s")
         if kind == "force-impulse":
-            out.append(dist.ForceImpulse(start=start, duration=duration,
-                                         force=np.array(f.vector("force", 3, unit="N")),
-                                         height=f.number("height", minimum=0.0, unit="m")))
+            force = np.array(f.vector("force", 3, unit="N"))
+            height = f.number("height", minimum=0.0, unit="m")
+            out.append(_checked(f, partial(dist.ForceImpulse, start=start, duration=duration,
+                                           force=force, height=height)))
         else:
-            out.append(dist.TorquePulse(start=start, duration=duration,
-                                        torque=np.array(f.vector("torque", 3, unit="N m"))))
+            torque = np.array(f.vector("torque", 3, unit="N m"))
+            out.append(_checked(f, partial(dist.TorquePulse, start=start, duration=duration,
+                                           torque=torque)))
         f.finish()
     return tuple(out)
 
@@ -352,7 +376,7 @@ def _parse_sensors(top: Fields, robot: RobotParams) -> tuple[Any, int | None]:
     f = top.section("sensors")
     s = robot.sensors
     rad = math.radians
-    model = SensorModel(
+    model = _checked(f, lambda: SensorModel(
         imu_angle_noise=rad(f.number("imu_angle_noise_deg", math.degrees(s.imu_angle_noise),
                                      minimum=0.0, unit="deg")),
         imu_rate_noise=rad(f.number("imu_rate_noise_deg_per_s",
@@ -367,7 +391,7 @@ def _parse_sensors(top: Fields, robot: RobotParams) -> tuple[Any, int | None]:
         wheel_speed=f.string("wheel_speed", "difference", choices=WHEEL_SPEED_SOURCES),
         kinematics=f.string("kinematics", "auto", choices=KINEMATICS),
         delay_steps=f.integer("delay_steps", 0, minimum=0, maximum=1000),
-    )
+    ))
     # seed: an integer (default 0, reproducible) or null (fresh entropy)
     seed = None if f.raw("seed", 0) is None else f.integer("seed", 0, minimum=0)
     f.finish()
@@ -392,14 +416,14 @@ def _parse_actuators(top: Fields, robot: RobotParams) -> Any:
     electrical = f.raw("electrical_dynamics", True)
     if not isinstance(electrical, bool):
         raise f.error("electrical_dynamics", electrical, "true or false is required")
-    out = ActuatorModel(
+    out = _checked(f, lambda: ActuatorModel(
         motor=motor,
         electrical_dynamics=electrical,
         backlash=math.radians(f.number("backlash_deg", 0.0, minimum=0.0, unit="deg")),
         gear_stiffness=f.number("gear_stiffness", 2.0e4, positive=True, unit="N m/rad"),
         gear_damping=f.number("gear_damping", 50.0, minimum=0.0, unit="N m s/rad"),
         rotor_inertia=f.number("rotor_inertia", 0.0, minimum=0.0, unit="kg m^2"),
-    )
+    ))
     f.finish()
     return out
 

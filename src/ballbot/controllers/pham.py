@@ -559,6 +559,13 @@ def design_pham_double_loop(
                 f"{name}: inner loop is positive feedback (g(0) = {p.g0:.4g}, K_p = {p.K_p:.4g}, "
                 f"K_i = {p.K_i:.4g}); only the outer loop stabilises it"
             )
+        rho = float(np.max(np.abs(p.eig_sampled)))
+        if not rho < 1.0:
+            notes.append(
+                f"{name}: the sampled loop is unstable at dt = {dt:g} s (largest |eigenvalue| "
+                f"{rho:.4g}): its fastest continuous pole is too fast for the sample time; try "
+                "pi_gains 'derived' or a shorter sample time"
+            )
     yaw_design = _design_yaw(A, Bv, yaw, yaw_omega, yaw_zeta, dt)
     if not yaw_design.active:
         notes.append("yaw: the drive has no yaw torque (b = 0), so there is no yaw loop: the "

@@ -18,7 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ballbot.errors import BallbotInputError
+from ballbot.errors import BallbotInputError, show_value
 from ballbot.models.base import Plant
 
 
@@ -43,24 +43,30 @@ class Disturbance(Protocol):
 
 
 def _vector3(value: object, what: str) -> tuple[float, float, float]:
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        arr = np.array([math.nan])
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise BallbotInputError(f"{what} must be three finite numbers (world x, y, z), got "
-                                f"{value!r}")
+                                f"{show_value(value)}")
     return float(arr[0]), float(arr[1]), float(arr[2])
 
 
 def _check_timing(start: object, duration: object, kind: str) -> tuple[float, float]:
     try:
         s, d = float(start), float(duration)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise BallbotInputError(
-            f"{kind} start and duration must be numbers [s], got {start!r}, {duration!r}"
+            f"{kind} start and duration must be numbers [s], got {show_value(start)}, "
+            f"{show_value(duration)}"
         ) from None
     if not (math.isfinite(s) and s >= 0.0):
-        raise BallbotInputError(f"{kind} start must be finite and >= 0 [s], got {start!r}")
+        raise BallbotInputError(f"{kind} start must be finite and >= 0 [s], got "
+                                f"{show_value(start)}")
     if not (math.isfinite(d) and d > 0.0):
-        raise BallbotInputError(f"{kind} duration must be finite and > 0 [s], got {duration!r}")
+        raise BallbotInputError(f"{kind} duration must be finite and > 0 [s], got "
+                                f"{show_value(duration)}")
     return s, d
 
 
@@ -106,10 +112,11 @@ class ForceImpulse(_Pulse):
         object.__setattr__(self, "force", _vector3(self.force, "ForceImpulse force [N]"))
         try:
             h = float(self.height)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             h = math.nan
         if not math.isfinite(h):
-            raise BallbotInputError(f"ForceImpulse height must be finite [m], got {self.height!r}")
+            raise BallbotInputError(f"ForceImpulse height must be finite [m], got "
+                                    f"{show_value(self.height)}")
         object.__setattr__(self, "height", h)
 
     @property

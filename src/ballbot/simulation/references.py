@@ -23,7 +23,7 @@ from typing import Protocol
 import numpy as np
 
 from ballbot.controllers.base import ReferenceSample
-from ballbot.errors import BallbotInputError
+from ballbot.errors import BallbotInputError, show_value
 
 _NEGLIGIBLE_LENGTH = 1e-12
 """Path lengths at or below this [m] are treated as no motion."""
@@ -39,28 +39,39 @@ class Reference(Protocol):
         ...
 
 
+def _array(value: object) -> np.ndarray:
+    """``value`` as a float array; an array of nan for what numpy cannot read as one (a ragged
+    list, a string, an integer beyond the float range), so that the caller's check fails."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return np.array([math.nan])
+
+
 def _point(value: object, what: str) -> tuple[float, float]:
     """A finite 2-vector as a tuple of floats, or a one-line error."""
-    arr = np.asarray(value, dtype=float)
+    arr = _array(value)
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise BallbotInputError(f"{what} must be two finite numbers (x, y) [m], got {value!r}")
+        raise BallbotInputError(f"{what} must be two finite numbers (x, y) [m], got "
+                                f"{show_value(value)}")
     return float(arr[0]), float(arr[1])
 
 
 def _finite(value: object, what: str) -> float:
     try:
         v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise BallbotInputError(f"{what} must be a number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise BallbotInputError(f"{what} must be a finite number, got {show_value(value)}") \
+            from None
     if not math.isfinite(v):
-        raise BallbotInputError(f"{what} must be finite, got {value!r}")
+        raise BallbotInputError(f"{what} must be finite, got {show_value(value)}")
     return v
 
 
 def _positive(value: object, what: str) -> float:
     v = _finite(value, what)
     if v <= 0.0:
-        raise BallbotInputError(f"{what} must be > 0, got {value!r}")
+        raise BallbotInputError(f"{what} must be > 0, got {show_value(value)}")
     return v
 
 
@@ -228,7 +239,7 @@ class Waypoints(_Yaw):
     name: str = field(default="waypoints", init=False)
 
     def __post_init__(self) -> None:
-        arr = np.asarray(self.points, dtype=float)
+        arr = _array(self.points)
         if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1 or not np.all(
             np.isfinite(arr)
         ):
@@ -295,8 +306,8 @@ class StepSequence(_Yaw):
     name: str = field(default="steps", init=False)
 
     def __post_init__(self) -> None:
-        arr = np.asarray(self.targets, dtype=float)
-        times = np.asarray(self.times, dtype=float)
+        arr = _array(self.targets)
+        times = _array(self.times)
         if (arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1
                 or times.shape != (arr.shape[0],) or not np.all(np.isfinite(arr))
                 or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0.0)):
@@ -435,11 +446,11 @@ class JoystickVelocity(_Yaw):
     name: str = field(default="joystick", init=False)
 
     def __post_init__(self) -> None:
-        times = np.asarray(self.times, dtype=float).reshape(-1)
-        vel = np.asarray(self.velocities, dtype=float)
+        times = _array(self.times).reshape(-1)
+        vel = _array(self.velocities)
         k = times.size
         rates = (np.zeros(k) if self.yaw_rates is None
-                 else np.asarray(self.yaw_rates, dtype=float).reshape(-1))
+                 else _array(self.yaw_rates).reshape(-1))
         if (k < 1 or vel.shape != (k, 2) or rates.shape != (k,)
                 or not np.all(np.isfinite(times)) or not np.all(np.isfinite(vel))
                 or not np.all(np.isfinite(rates)) or times[0] < 0.0

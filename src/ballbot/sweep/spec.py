@@ -46,7 +46,7 @@ import numpy as np
 
 from ballbot.builtins import builtin_names, is_file, resolve
 from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
-from ballbot.errors import BallbotInputError, FieldError
+from ballbot.errors import BallbotInputError, FieldError, UnknownNameError
 from ballbot.models.states import IX, STATE_NAMES
 from ballbot.params import RobotParams
 from ballbot.robotfile import parse_robot, robot_to_dict
@@ -1043,6 +1043,8 @@ def _read_base_scenario(top: Fields, base_dir: Path | None) -> tuple[Scenario, A
         ref = str(base_dir / ref)
     try:
         scenario = load_scenario(ref)
+    except UnknownNameError as exc:
+        raise top.error("scenario", raw, exc.reason) from None
     except BallbotInputError as exc:
         raise top.error("scenario", raw, str(exc)) from None
     path = Path(scenario.source_file)
