@@ -186,6 +186,17 @@ def _bomb(rng: random.Random) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _with_value(rng: random.Random, lines: list[str], value_lines: list[int],
+                value: str) -> bytes:
+    """The text with the value of a random ``key: value`` line replaced (or a line added)."""
+    if value_lines:
+        i = rng.choice(value_lines)
+        lines[i] = f"{lines[i].split(': ')[0]}: {value}\n"
+    else:
+        lines.append(f"x: {value}\n")
+    return "".join(lines).encode("utf-8")
+
+
 def _text_mutation(rng: random.Random, category: str, text: str) -> bytes:
     raw = text.encode("utf-8")
     lines = text.splitlines(keepends=True)
@@ -215,12 +226,7 @@ def _text_mutation(rng: random.Random, category: str, text: str) -> bytes:
             return (bomb + "".join(lines)).encode("utf-8")
         return (text + bomb).encode("utf-8")
     if category == "nesting":
-        if value_lines:
-            i = rng.choice(value_lines)
-            key = lines[i].split(": ")[0]
-            lines[i] = f"{key}: {_nested(rng)}\n"
-            return "".join(lines).encode("utf-8")
-        return (text + f"deep: {_nested(rng)}\n").encode("utf-8")
+        return _with_value(rng, lines, value_lines, _nested(rng))
     if category == "duplicate_key":
         if value_lines:
             i = rng.choice(value_lines)
@@ -228,12 +234,7 @@ def _text_mutation(rng: random.Random, category: str, text: str) -> bytes:
             return "".join(lines).encode("utf-8")
         return (text + text).encode("utf-8")
     if category == "tag":
-        if value_lines:
-            i = rng.choice(value_lines)
-            key = lines[i].split(": ")[0]
-            lines[i] = f"{key}: {rng.choice(_TAGS)}\n"
-            return "".join(lines).encode("utf-8")
-        return (text + f"x: {rng.choice(_TAGS)}\n").encode("utf-8")
+        return _with_value(rng, lines, value_lines, rng.choice(_TAGS))
     if category == "huge_file":
         return raw + b"# " + b"x" * (1 << 20) + b"\n"
     if category == "not_a_mapping":

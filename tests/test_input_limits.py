@@ -72,6 +72,9 @@ def test_duplicate_key_refused(tmp_path):
 def test_merge_keys_still_override(tmp_path):
     path = _robot_file(tmp_path, "base: &b {x: 1, y: 2}\nc:\n  <<: *b\n  x: 3\n")
     assert load_yaml_mapping(path)["c"] == {"x": 3, "y": 2}
+    # a merged mapping that overrides a key is merged again later: not a duplicate
+    text = "a: &a {x: 1, q: 0}\nouter:\n  b: &b {<<: *a, x: 5}\nc: {<<: *b, z: 3}\n"
+    assert load_yaml_mapping(_robot_file(tmp_path, text))["c"] == {"x": 5, "q": 0, "z": 3}
 
 
 def _bomb(levels: int, width: int = 9) -> str:

@@ -120,19 +120,23 @@ class UnknownNameError(BallbotInputError):
         The kind of item (``robot``, ``scenario``, ``sweep``).
     name : str
         The name as given.
-    reason : str
-        Why it is not found, with the closest built-in names (without the name itself, so a
-        caller that shows the name already can use it as the "allowed" part).
+    detail : str
+        Why it is not found, with the closest built-in names.
     """
 
-    def __init__(self, what: str, name: str, reason: str) -> None:
+    def __init__(self, what: str, name: str, detail: str) -> None:
         self.what = what
         self.name = name
-        self.reason = reason
-        super().__init__(f"unknown {what} '{short_path(name)}': {reason}")
+        self.detail = detail
+        super().__init__(f"unknown {what} '{short_path(name)}': {detail}")
+
+    @property
+    def reason(self) -> str:
+        """The message without the name, for a caller that shows the name already."""
+        return f"unknown {self.what}: {self.detail}"
 
     def __reduce__(self) -> tuple[object, ...]:
-        return (type(self), (self.what, self.name, self.reason))
+        return (type(self), (self.what, self.name, self.detail))
 
 
 class FieldError(BallbotInputError):

@@ -78,6 +78,7 @@ class _SafeLoader(yaml.SafeLoader):
         self._depth = 0
         self._aliases = 0
         self._open_anchors: list[str] = []
+        self._checked: set[int] = set()
 
     # --- composing: depth, alias count, recursive aliases ---------------------------------
     def compose_node(self, parent: Any, index: Any) -> Any:
@@ -112,8 +113,11 @@ class _SafeLoader(yaml.SafeLoader):
         return node
 
     # --- constructing: duplicate keys, values that do not fit their tag -------------------
-    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
-        if isinstance(node, yaml.MappingNode):
+    def flatten_mapping(self, node: Any) -> None:
+        # Checked once per mapping, as written: merging (`<<: *base`) rewrites node.value,
+        # and a key given explicitly may override a merged one.
+        if id(node) not in self._checked:
+            self._checked.add(id(node))
             seen: dict[Any, Any] = {}
             for key_node, _ in node.value:
                 if key_node.tag == _YAML + "merge":
@@ -122,14 +126,14 @@ class _SafeLoader(yaml.SafeLoader):
                 try:
                     first = seen.get(key)
                 except TypeError:
-                    continue  # an unhashable key: PyYAML refuses it below
+                    continue  # an unhashable key: PyYAML refuses it
                 if first is not None:
                     raise _RefusedYAML(
                         "while reading a mapping", node.start_mark,
                         f"duplicate key {show_value(key, 60)} (first at line "
                         f"{first.line + 1})", key_node.start_mark)
                 seen[key] = key_node.start_mark
-        return super().construct_mapping(node, deep=deep)
+        super().flatten_mapping(node)
 
     def construct_object(self, node: Any, deep: bool = False) -> Any:
         try:

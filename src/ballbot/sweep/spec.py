@@ -46,7 +46,14 @@ import numpy as np
 
 from ballbot.builtins import builtin_names, is_file, resolve
 from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
-from ballbot.errors import BallbotInputError, FieldError, UnknownNameError
+from ballbot.errors import (
+    BallbotInputError,
+    FieldError,
+    UnknownNameError,
+    did_you_mean,
+    listing,
+    show_value,
+)
 from ballbot.models.states import IX, STATE_NAMES
 from ballbot.params import RobotParams
 from ballbot.robotfile import parse_robot, robot_to_dict
@@ -1238,10 +1245,10 @@ def _check_support(source: str, where: str, spec: Any, target: Target, dist: Dis
         draft = _Draft()
         try:
             _put(draft, target, value, scenario)
-            _finish(draft, scenario, f"{target.path} = {value!r}")
+            _finish(draft, scenario, f"{target.path} = {show_value(value)}")
         except BallbotInputError as exc:
-            raise FieldError(source, where, spec, f"{target.path} = {value!r} is not allowed: "
-                             f"{_reason(exc)}") from None
+            raise FieldError(source, where, spec, f"{target.path} = {show_value(value)} is not "
+                             f"allowed: {_reason(exc)}") from None
 
 
 def _parse_metrics(top: Fields, known: tuple[str, ...],
@@ -1251,11 +1258,11 @@ def _parse_metrics(top: Fields, known: tuple[str, ...],
         return default
     if (not isinstance(raw, list) or not raw or not all(isinstance(m, str) for m in raw)):
         raise top.error("metrics", raw, "a non-empty list of metric names is required "
-                        f"(allowed: {', '.join(known)})")
+                        f"(allowed: {listing(known, 120)}; docs/sweep-file.md, Metrics)")
     for m in raw:
         if m not in known:
-            raise top.error("metrics", raw, f"unknown metric '{m}' (allowed: "
-                            f"{', '.join(known)})")
+            raise top.error("metrics", raw, f"unknown metric '{m}'{did_you_mean(m, known)} "
+                            f"(allowed: {listing(known, 120)}; docs/sweep-file.md, Metrics)")
     if len(set(raw)) != len(raw):
         raise top.error("metrics", raw, "each metric once")
     return tuple(raw)
@@ -1266,7 +1273,8 @@ def _parse_success(top: Fields, known: tuple[str, ...]) -> dict[str, float]:
     out: dict[str, float] = {}
     for key in list(f.data):
         if key not in known:
-            raise f.error(str(key), f.data[key], f"unknown metric (allowed: {', '.join(known)})")
+            raise f.error(str(key), f.data[key], f"unknown metric{did_you_mean(key, known)} "
+                          f"(allowed: {listing(known, 120)}; docs/sweep-file.md, Metrics)")
         out[str(key)] = f.number(str(key))
     f.finish()
     return out
