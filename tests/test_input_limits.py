@@ -210,7 +210,7 @@ def test_reference_error_names_file_and_field(tmp_path):
     """A square with a huge side and a tiny period gave 'Waypoints speed [m/s] must be finite,
     got inf', naming no file and no field."""
     text = ((builtin_dir("scenarios") / "zhou-square.yaml").read_text()
-            .replace("side: 1.3", "side: 1.0e300").replace("period: 40.0", "period: 1.0e-10"))
+            .replace("side: 1.3", "side: 1.0e+300").replace("period: 40.0", "period: 1.0e-10"))
     path = tmp_path / "s.yaml"
     path.write_text(text)
     with pytest.raises(FieldError) as info:

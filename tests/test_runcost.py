@@ -163,11 +163,27 @@ def test_sweep_cli_refuses_a_base_beyond_the_limit(tmp_path, capsys):
     assert err.count("\n") == 1 and str(path) in err and "--force" in err
 
 
+def test_sweep_cli_refuses_an_extreme_of_a_distribution(tmp_path, capsys):
+    path = tmp_path / "w.yaml"
+    path.write_text(yaml.safe_dump({
+        "scenario": "pham-balance", "duration": 0.03, "runs": 2, "seed": 0,
+        "vary": {"robot.drive.wheel_radius": {"uniform": [1e-9, 0.1]}}}))
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--out", str(out), "--quiet", "--workers", "1",
+                 "--backend", "reference", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and "--force" in err
+    assert "robot.drive.wheel_radius = 1e-09" in err and "condition number" in err
+
+
 def test_builtin_sweeps_within_the_limits():
     for name in ("pham-robustness", "pham-roa"):
         spec = load_sweep(name)
-        for sc in spec.controller_scenarios:
-            assert check_run_cost(sc).samples <= MAX_SAMPLES
+        extremes = spec.extreme_scenarios()
+        # the base of each controller, and pham-robustness' five +-30 % robot fields
+        assert len(extremes) == len(spec.controllers) * (11 if name == "pham-robustness" else 1)
+        for where, sc in extremes:
+            assert check_run_cost(sc, where).samples <= MAX_SAMPLES
         assert not spec.case(0).invalid
 
 

@@ -356,8 +356,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     else:
         from ballbot.runcost import check_run_cost
 
-        for sc in spec.controller_scenarios:
-            check_run_cost(sc, spec.source_file)
+        for where, sc in spec.extreme_scenarios():
+            check_run_cost(sc, where)
     if args.replay is not None:
         summary, _ = replay_run(spec, args.replay, Path(args.out), plots=not args.no_plots)
         _emit(args, summary)

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.errors import BallbotInputError, short_path
+from ballbot.errors import BallbotInputError, one_line, short_path
 
 MAX_SAMPLES = 500_000
 """Most controller samples of one run without ``--force``."""
@@ -80,6 +80,14 @@ class RunCost:
                 and not self.condition > MAX_CONDITION)
 
 
+def sample_count(scenario: Any) -> int:
+    """Controller samples of a run, ``ceil(duration / sample_time)`` (at most 1e18)."""
+    ratio = float(scenario.duration) / float(scenario.sample_time)
+    if not (math.isfinite(ratio) and ratio < 1e18):
+        return 10**18
+    return max(1, math.ceil(ratio - 1e-9))
+
+
 def predict_run_cost(scenario: Any) -> RunCost:
     """Predict the controller samples and integrator steps of a scenario's run.
 
@@ -92,9 +100,7 @@ def predict_run_cost(scenario: Any) -> RunCost:
     -------
     RunCost
     """
-    ratio = float(scenario.duration) / float(scenario.sample_time)
-    samples = max(1, math.ceil(ratio - 1e-9)) if math.isfinite(ratio) and ratio < 1e18 else \
-        10**18
+    samples = sample_count(scenario)
     method = scenario.integrator
     try:
         plant = _plant(scenario)
@@ -224,6 +230,26 @@ def _with_actuators(A: np.ndarray, B: np.ndarray, W: np.ndarray, act: Any,
     return np.array([rhs(e) for e in np.eye(n_z)]).T
 
 
+def _where(scenario: Any, where: str | None) -> str:
+    """What a message names: ``where`` as given (up to 150 characters), else the file."""
+    if where is not None:
+        return one_line(where, 150)
+    return short_path(scenario.source_file or scenario.name)
+
+
+def check_samples(scenario: Any, where: str | None = None) -> int:
+    """:func:`check_run_cost` for the sample count alone (no plant is built: cheap enough for
+    every run of a sweep); returns the count."""
+    samples = sample_count(scenario)
+    if samples > MAX_SAMPLES:
+        raise BallbotInputError(
+            f"{_where(scenario, where)}: the run would take "
+            f"{samples:.2g} controller samples (duration {scenario.duration:g} s / sample_time "
+            f"{scenario.sample_time:g} s; limit {MAX_SAMPLES:.0e}): raise sample_time, shorten "
+            "duration, or pass --force")
+    return samples
+
+
 def check_run_cost(scenario: Any, where: str | None = None) -> RunCost:
     """Raise a one-line error if a run is beyond :data:`MAX_SAMPLES` or :data:`MAX_STEPS`.
 
@@ -231,7 +257,8 @@ def check_run_cost(scenario: Any, where: str | None = None) -> RunCost:
     ----------
     scenario : Scenario
     where : str, optional
-        What to name in the message (default: the scenario's file).
+        What to name in the message (default: the scenario's file, its name cut to 100
+        characters).
 
     Returns
     -------
@@ -243,13 +270,9 @@ def check_run_cost(scenario: Any, where: str | None = None) -> RunCost:
     BallbotInputError
         Naming the run, the predicted count, the limit and how to go on (``--force``).
     """
+    check_samples(scenario, where)
     cost = predict_run_cost(scenario)
-    name = short_path(where or scenario.source_file or scenario.name)
-    if cost.samples > MAX_SAMPLES:
-        raise BallbotInputError(
-            f"{name}: the run would take {cost.samples:.2g} controller samples (duration "
-            f"{scenario.duration:g} s / sample_time {scenario.sample_time:g} s; limit "
-            f"{MAX_SAMPLES:.0e}): raise sample_time, shorten duration, or pass --force")
+    name = _where(scenario, where)
     if cost.steps > MAX_STEPS:
         raise BallbotInputError(
             f"{name}: the run would take about {cost.steps:.1e} {scenario.integrator} steps "
@@ -258,6 +281,6 @@ def check_run_cost(scenario: Any, where: str | None = None) -> RunCost:
     if cost.condition > MAX_CONDITION:
         raise BallbotInputError(
             f"{name}: the robot's mass matrix has condition number {cost.condition:.1e} (limit "
-            f"{MAX_CONDITION:.0e}): the integrator would work on rounding noise; check the "
-            "robot's values or pass --force")
+            f"{MAX_CONDITION:.0e}): the run would be rounding noise; check the robot or pass "
+            "--force")
     return cost

@@ -52,6 +52,7 @@ from ballbot.errors import (
     UnknownNameError,
     did_you_mean,
     listing,
+    short_path,
     show_value,
 )
 from ballbot.models.states import IX, STATE_NAMES
@@ -714,9 +715,10 @@ class SweepSpec:
     noise_seed : str
         See :data:`NOISE_SEEDS`.
     run_limit : bool
-        A sampled run predicted beyond :data:`ballbot.runcost.MAX_SAMPLES` or
-        :data:`~ballbot.runcost.MAX_STEPS` is invalid (default); False (``ballbot sweep
-        --force``) runs it. Not part of ``spec_hash``.
+        A run whose sampled duration and sample time give more than
+        :data:`ballbot.runcost.MAX_SAMPLES` samples is invalid (default); False (``ballbot
+        sweep --force``) runs it. Not part of ``spec_hash``. The other limits of
+        :mod:`ballbot.runcost` are checked on :meth:`extreme_scenarios` before a sweep starts.
     """
 
     name: str
@@ -851,17 +853,48 @@ class SweepSpec:
             scenario = _finish(draft, base, where)
         except BallbotInputError as exc:
             return RunCase(run, sample, label, columns, None, None, invalid=str(exc))
-        if self.run_limit and any(p.target.kind in ("top", "robot") for p in self.parameters):
-            from ballbot.runcost import check_run_cost
+        if self.run_limit and any(p.target.kind == "top" for p in self.parameters):
+            from ballbot.runcost import check_samples
 
-            try:  # only sampled durations, sample times and robots change the run's size
-                check_run_cost(scenario, where)
+            try:  # a sampled duration or sample time; the rest: extreme_scenarios()
+                check_samples(scenario, where)
             except BallbotInputError as exc:
                 return RunCase(run, sample, label, columns, None, None, invalid=str(exc))
         if self.has_sensor_noise:
             scenario = replace(scenario, seed=columns["sensors.seed"])
         design = scenario if self.design == "perturbed" else replace(scenario, robot=base.robot)
         return RunCase(run, sample, label, columns, scenario, design)
+
+    def extreme_scenarios(self) -> list[tuple[str, Scenario]]:
+        """The scenarios whose run size stands for the sweep's (``ballbot sweep`` checks them
+        with :func:`ballbot.runcost.check_run_cost` before it starts).
+
+        Each controller's base scenario, and it with each varied robot field, duration or
+        sample time at the values of its distribution's support (both ends of a uniform,
+        percent or grid, every choice, a normal's mean), one at a time. A value that is not
+        allowed is left out (its runs are invalid anyway).
+
+        Returns
+        -------
+        list of (str, Scenario)
+            What to name in a message (file, controller, path and value), and the scenario.
+        """
+        out: list[tuple[str, Scenario]] = []
+        for choice, base in zip(self.controllers, self.controller_scenarios, strict=True):
+            where = f"{short_path(self.source_file)}: controller {choice.label}"
+            out.append((where, base))
+            for p in self.parameters:
+                if p.target.kind not in ("robot", "top"):
+                    continue
+                for value in p.distribution.support(p.target.nominal(base), p.target.size):
+                    at = f"{where}, {p.target.path} = {show_value(value, 40)}"
+                    try:
+                        draft = _Draft()
+                        _put(draft, p.target, value, base)
+                        out.append((at, _finish(draft, base, at)))
+                    except BallbotInputError:
+                        continue
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data describing the sweep (for manifests and summaries)."""
