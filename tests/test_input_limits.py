@@ -173,6 +173,19 @@ def test_long_value_shown_cut(tmp_path):
     assert "..." in msg
 
 
+def test_errors_survive_pickling():
+    """Sweep workers send a run's exception back pickled; FieldError(message) failed."""
+    import pickle
+
+    from ballbot.errors import MISSING, UnknownNameError
+
+    for exc in (FieldError("f.yaml", "a.b", [1.0, 2.0], "a number is required"),
+                FieldError("f.yaml", "a.b", MISSING, "this field is required"),
+                UnknownNameError("robot", "x", "not a file"), BallbotInputError("one line")):
+        back = pickle.loads(pickle.dumps(exc))
+        assert type(back) is type(exc) and str(back) == str(exc)
+
+
 def test_show_value_is_bounded():
     assert show_value([0.5, 1.0]) == "[0.5, 1.0]"  # small values as repr writes them
     assert len(show_value("x" * 10**6)) <= 80

@@ -165,8 +165,15 @@ class FieldError(BallbotInputError):
 
     def __reduce__(self) -> tuple[object, ...]:
         # the exception's args hold the message only; rebuild it from its parts (e.g. when it
-        # crosses a process boundary)
-        return (type(self), (self.source, self.field, self.value, self.allowed))
+        # crosses a process boundary), the "missing" sentinel included
+        missing = self.value is _MISSING
+        return (_field_error, (type(self), self.source, self.field,
+                               None if missing else self.value, self.allowed, missing))
+
+
+def _field_error(cls: type[FieldError], source: str, field: str, value: object, allowed: str,
+                 missing: bool) -> FieldError:
+    return cls(source, field, _MISSING if missing else value, allowed)
 
 
 _MISSING = object()
