@@ -58,6 +58,15 @@ def test_yaml_11_forms_unchanged(tmp_path):
                                        "e": 1000, "f": "2024-01-01"}
 
 
+def test_yaml_text_from_the_command_line():
+    from ballbot.yamlfields import load_yaml_text
+
+    assert load_yaml_text("1e-3", "--set x") == 0.001
+    assert load_yaml_text("[1, 2]", "--set x") == [1, 2]
+    with pytest.raises(BallbotInputError, match=r"^--set x: not valid YAML .*duplicate key"):
+        load_yaml_text("{a: 1, a: 2}", "--set x")
+
+
 def test_duplicate_key_refused(tmp_path):
     """PyYAML keeps the last of two equal keys; the loader refuses them."""
     text = ROBOT.replace("  mass: 68.0 ", "  mass: 68.0\n  mass: 70.0 ")

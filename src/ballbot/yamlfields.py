@@ -204,6 +204,46 @@ def _yaml_problem(exc: yaml.YAMLError) -> str:
     return where + one_line(problem, 150)
 
 
+def load_yaml_text(text: str, source: str) -> Any:
+    """Parse YAML text (a file's, or a value given on the command line) with the safe loader.
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        Name used in error messages (a file, or e.g. ``--set KEY``).
+
+    Returns
+    -------
+    object
+        The document (``None`` for an empty one).
+
+    Raises
+    ------
+    BallbotInputError
+        One line, if the text is not valid YAML or breaks a limit of the loader (see the module
+        docstring).
+    """
+    # A run of openers deeper than the limit is refused before the scanner, whose look-ahead
+    # over a long run of '[' costs about a second.
+    deep = _OPENERS.search(text)
+    if deep is not None:
+        line = text.count("\n", 0, deep.start()) + 1
+        raise BallbotInputError(f"{source}: not valid YAML at line {line}: nesting deeper "
+                                f"than {MAX_DEPTH} levels")
+    loader = None
+    try:
+        loader = _SafeLoader(text)
+        return loader.get_single_data()
+    except yaml.YAMLError as exc:
+        raise BallbotInputError(f"{source}: not valid YAML {_yaml_problem(exc)}") from None
+    except RecursionError:
+        raise BallbotInputError(f"{source}: not valid YAML: nesting too deep") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """Parse a YAML file that must hold a mapping at the top level, with the safe loader.
 
@@ -244,24 +284,7 @@ def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise BallbotInputError(f"{shown}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at "
                                 f"offset {exc.start}): save the file as UTF-8") from None
-    # A run of openers deeper than the limit is refused before the scanner, whose look-ahead
-    # over a long run of '[' costs about a second.
-    deep = _OPENERS.search(text)
-    if deep is not None:
-        line = text.count("\n", 0, deep.start()) + 1
-        raise BallbotInputError(f"{shown}: not valid YAML at line {line}: nesting deeper than "
-                                f"{MAX_DEPTH} levels")
-    loader = None
-    try:
-        loader = _SafeLoader(text)
-        data = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        raise BallbotInputError(f"{shown}: not valid YAML {_yaml_problem(exc)}") from None
-    except RecursionError:
-        raise BallbotInputError(f"{shown}: not valid YAML: nesting too deep") from None
-    finally:
-        if loader is not None:
-            loader.dispose()
+    data = load_yaml_text(text, shown)
     if data is None:
         raise BallbotInputError(f"{shown}: the file is empty: a mapping of fields is required")
     if not isinstance(data, dict):
