@@ -225,11 +225,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             duration=args.duration, sets=args.set)
         if args.model:
             scenario = scenario.with_model(args.model)
+            changes.append(f"--model {args.model}")
         if not args.force:
             from ballbot.runcost import check_run_cost
 
             check_run_cost(scenario)
-            changes.append(f"--model {args.model}")
         result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say,
                                            controller_c=args.controller_c)
         summary, _ = run_and_write(scenario, Path(args.out), plots=plots, result=result,
