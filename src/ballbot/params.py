@@ -271,6 +271,70 @@ class Sensors:
 
 
 @dataclass(frozen=True)
+class InertialSensor:
+    """The errors of one three-axis inertial sensor (gyro or accelerometer) of an IMU.
+
+    Units are those of the quantity measured, ``U``: rad/s for a gyro, m/s^2 for an
+    accelerometer (the model and its equations are in :mod:`ballbot.imu`).
+
+    Attributes
+    ----------
+    noise_density : float
+        White noise density [U/sqrt(Hz)], >= 0 (the datasheet's "noise density" or, for a gyro,
+        "angle random walk"); sampled at period dt its per-sample standard deviation is
+        ``noise_density / sqrt(dt)``.
+    bias : tuple of float, shape (3,)
+        Constant bias, sensor axes [U].
+    bias_walk : float
+        Bias random walk density [U/s/sqrt(Hz)] = [U/sqrt(s)], >= 0: the bias changes by
+        ``bias_walk * sqrt(dt) * N(0, 1)`` per axis and sample.
+    scale_error : tuple of float, shape (3,)
+        Scale factor error per sensor axis [1] (0.001: reads 0.1 % high), each > -1.
+    misalignment : tuple of float, shape (3,)
+        Rotation vector [rad] of the sensor's axes relative to the body axes (their directions
+        are those of the body axes turned by this rotation).
+    """
+
+    noise_density: float = 0.0
+    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    bias_walk: float = 0.0
+    scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    misalignment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def is_ideal(self) -> bool:
+        """No noise, bias, bias walk, scale error or misalignment."""
+        return (self.noise_density == 0.0 and self.bias_walk == 0.0 and not any(self.bias)
+                and not any(self.scale_error) and not any(self.misalignment))
+
+    @property
+    def is_stochastic(self) -> bool:
+        """Whether the sensor draws random numbers (white noise or bias walk)."""
+        return self.noise_density > 0.0 or self.bias_walk > 0.0
+
+
+@dataclass(frozen=True)
+class Imu:
+    """An inertial measurement unit on the body: where it sits, how often and how well it reads.
+
+    Attributes
+    ----------
+    position : tuple of float, shape (3,)
+        Mounting point of the accelerometer in body axes from the body frame's origin, the ball
+        centre [m].
+    sample_time : float or None
+        Sample period [s] (None: the controller's sample period).
+    gyro, accelerometer : InertialSensor
+        Their errors.
+    """
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sample_time: float | None = None
+    gyro: InertialSensor = InertialSensor()
+    accelerometer: InertialSensor = InertialSensor()
+
+
+@dataclass(frozen=True)
 class RobotParams:
     """All physical parameters of one ballbot.
 
@@ -287,6 +351,8 @@ class RobotParams:
         Motor model, if known.
     sensors : Sensors
         Sensor model.
+    imu : Imu
+        The raw IMU (gyro and accelerometer, :mod:`ballbot.imu`); ideal by default.
     provenance : dict
         Dotted field path -> note, for every value that is not taken from the cited source.
     """
@@ -300,6 +366,7 @@ class RobotParams:
     friction: Friction = Friction()
     motor: Motor | None = None
     sensors: Sensors = Sensors()
+    imu: Imu = Imu()
     provenance: dict[str, str] = field(default_factory=dict, compare=False, hash=False)
 
     @property

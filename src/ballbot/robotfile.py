@@ -18,6 +18,8 @@ from ballbot.params import (
     DirectDrive,
     Drive,
     Friction,
+    Imu,
+    InertialSensor,
     Motor,
     MouseBallDrive,
     OmniwheelDrive,
@@ -91,11 +93,12 @@ def parse_robot(data: dict[str, Any], source: str = "<robot>") -> RobotParams:
     motor = _parse_motor(top.section("motor")) if top.has("motor") else None
     top.raw("motor", None)
     sensors = _parse_sensors(top.section("sensors", {}))
+    imu = parse_imu(top.section("imu", {}))
     provenance = _parse_provenance(top, data)
     top.finish()
     return RobotParams(
         name=name, source=cite, gravity=gravity, ball=ball, body=body, drive=drive,
-        friction=friction, motor=motor, sensors=sensors, provenance=provenance,
+        friction=friction, motor=motor, sensors=sensors, imu=imu, provenance=provenance,
     )
 
 
@@ -218,6 +221,73 @@ def _parse_sensors(f: Fields) -> Sensors:
     return out
 
 
+MAX_MISALIGNMENT_DEG = 180.0
+"""Largest component of an IMU sensor's misalignment rotation vector [deg]."""
+
+_DEG = math.pi / 180.0
+_GYRO_KEYS = {"noise_density": "noise_density_deg_per_s_per_sqrt_hz", "bias": "bias_deg_per_s",
+              "bias_walk": "bias_walk_deg_per_s2_per_sqrt_hz"}
+_ACCEL_KEYS = {"noise_density": "noise_density", "bias": "bias", "bias_walk": "bias_walk"}
+
+
+def parse_imu(f: Fields, base: Imu | None = None) -> Imu:
+    """The ``imu:`` section of a robot (or scenario) file; absent fields keep ``base``'s values.
+
+    Parameters
+    ----------
+    f : Fields
+        The section.
+    base : Imu, optional
+        Defaults (a scenario's come from its robot file; default: an ideal IMU).
+    """
+    base = Imu() if base is None else base
+    position = f.vector("position", 3, list(base.position), minimum=-100.0, maximum=100.0,
+                        unit="m")
+    if f.raw("sample_time", base.sample_time) is None:
+        sample_time = None
+    else:
+        sample_time = f.number("sample_time", base.sample_time, positive=True, maximum=1.0,
+                               unit="s")
+    gyro = _parse_inertial(f.section("gyro", {}), base.gyro, _GYRO_KEYS, _DEG,
+                           ("deg/s/sqrt(Hz)", "deg/s", "deg/s^2/sqrt(Hz)"))
+    accel = _parse_inertial(f.section("accelerometer", {}), base.accelerometer, _ACCEL_KEYS,
+                            1.0, ("m/s^2/sqrt(Hz)", "m/s^2", "m/s^3/sqrt(Hz)"))
+    f.finish()
+    return Imu(position=position, sample_time=sample_time, gyro=gyro, accelerometer=accel)
+
+
+def _parse_inertial(f: Fields, base: InertialSensor, keys: dict[str, str], factor: float,
+                    units: tuple[str, str, str]) -> InertialSensor:
+    """One sensor's errors; the file's values times ``factor`` are SI (degrees for a gyro)."""
+    density = f.number(keys["noise_density"], base.noise_density / factor, minimum=0.0,
+                       unit=units[0])
+    bias = f.vector(keys["bias"], 3, [b / factor for b in base.bias], unit=units[1])
+    walk = f.number(keys["bias_walk"], base.bias_walk / factor, minimum=0.0, unit=units[2])
+    scale = f.vector("scale_error", 3, list(base.scale_error), minimum=-0.5, maximum=0.5,
+                     unit="1")
+    mis = f.vector("misalignment_deg", 3, [math.degrees(a) for a in base.misalignment],
+                   minimum=-MAX_MISALIGNMENT_DEG, maximum=MAX_MISALIGNMENT_DEG, unit="deg")
+    f.finish()
+    return InertialSensor(noise_density=density * factor, bias=tuple(b * factor for b in bias),
+                          bias_walk=walk * factor, scale_error=scale,
+                          misalignment=tuple(math.radians(a) for a in mis))
+
+
+def imu_to_dict(imu: Imu) -> dict[str, Any]:
+    """An IMU as the ``imu:`` section of a robot file (read back by :func:`parse_imu`)."""
+
+    def sensor(s: InertialSensor, keys: dict[str, str], factor: float) -> dict[str, Any]:
+        return {keys["noise_density"]: s.noise_density / factor,
+                keys["bias"]: [b / factor for b in s.bias],
+                keys["bias_walk"]: s.bias_walk / factor,
+                "scale_error": list(s.scale_error),
+                "misalignment_deg": [math.degrees(a) for a in s.misalignment]}
+
+    return {"position": list(imu.position), "sample_time": imu.sample_time,
+            "gyro": sensor(imu.gyro, _GYRO_KEYS, _DEG),
+            "accelerometer": sensor(imu.accelerometer, _ACCEL_KEYS, 1.0)}
+
+
 def _parse_provenance(top: Fields, data: dict[str, Any]) -> dict[str, str]:
     raw = top.raw("provenance", {}) or {}
     if not isinstance(raw, dict):
@@ -271,6 +341,7 @@ def robot_to_dict(params: RobotParams) -> dict[str, Any]:
             "imu_angle_noise_deg": math.degrees(params.sensors.imu_angle_noise),
             "imu_rate_noise_deg_per_s": math.degrees(params.sensors.imu_rate_noise),
         },
+        "imu": imu_to_dict(params.imu),
         "provenance": dict(params.provenance),
     }
     return out

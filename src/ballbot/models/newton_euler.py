@@ -114,7 +114,7 @@ def euler_rate_matrix(theta: Any, psi: Any) -> np.ndarray:
     return np.array([[cp * ct, -sp, z], [sp * ct, cp, z], [-st, z, z + 1.0]])
 
 
-def _euler_rate_bias(theta: Any, psi: Any, rates: np.ndarray) -> np.ndarray:
+def euler_rate_bias(theta: Any, psi: Any, rates: np.ndarray) -> np.ndarray:
     """E_dot @ [phi_dot, theta_dot, psi_dot]: the part of alpha that is not E @ q_ddot."""
     phd, thd, psd = rates
     ct, st = np.cos(theta), np.sin(theta)
@@ -192,7 +192,7 @@ class NewtonEulerBallbot:
         return {
             "R": rmat, "E": e, "omega": omega, "omega_b": omega_b, "rho": rho,
             "Omega": big_omega, "omega_rel": omega_rel,
-            "alpha0": _euler_rate_bias(theta, psi, qd[2:]),
+            "alpha0": euler_rate_bias(theta, psi, qd[2:]),
         }
 
     def _friction(self, x: np.ndarray, omega_rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
