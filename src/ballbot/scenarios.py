@@ -101,7 +101,13 @@ class Scenario:
     delay_steps : int
         Computation delay in samples (``simulation.delay_steps``).
     seed : int or None
-        Seed of the sensor noise (``sensors.seed``).
+        Seed of the sensor noise (``sensors.seed``, or ``imu.seed``).
+    imu : ImuModel or None
+        Raw sensors (``imu:`` section, :mod:`ballbot.imu`; None: none). Its sample period is
+        as given (None: the controller's); it divides ``sample_time`` (checked).
+    estimator : EstimatorSpec or None
+        The estimator between the raw sensors and the controller (``estimator:`` section,
+        :mod:`ballbot.estimators`); given exactly when ``imu`` is.
     """
 
     name: str
@@ -127,6 +133,8 @@ class Scenario:
     actuators: Any = None
     delay_steps: int = 0
     seed: int | None = None
+    imu: Any = None
+    estimator: Any = None
 
     def with_model(self, model: str) -> Scenario:
         """The same scenario on another plant model."""
@@ -209,6 +217,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>",
     delay_steps = sim.integer("delay_steps", 0, minimum=0, maximum=1000)
     sim.finish()
     sensors, seed = _parse_sensors(top, robot)
+    imu, estimator, imu_seed = _parse_raw_sensors(top, robot, sample_time, sensors is not None)
+    seed = seed if imu is None else imu_seed
     actuators = _parse_actuators(top, robot)
 
     paper = _parse_paper_results(top)
@@ -221,7 +231,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>",
         x0=x0, reference=reference, disturbances=disturbances, integrator=integrator,
         fall_tilt=fall_tilt, torque_limit=torque_limit, paper_results=paper,
         source_file=source, tags=tags, sensors=sensors, actuators=actuators,
-        delay_steps=delay_steps, seed=seed,
+        delay_steps=delay_steps, seed=seed, imu=imu, estimator=estimator,
     )
 
 
@@ -405,6 +415,45 @@ def _parse_sensors(top: Fields, robot: RobotParams) -> tuple[Any, int | None]:
     return model, seed
 
 
+def _parse_raw_sensors(top: Fields, robot: RobotParams, sample_time: float,
+                       has_sensors: bool) -> tuple[Any, Any, int | None]:
+    """The ``imu:`` and ``estimator:`` sections: (ImuModel, EstimatorSpec, seed) or Nones.
+
+    The IMU's fields default to the robot file's ``imu:`` section, its encoders to the robot's
+    ``sensors.encoder_counts_per_rev``; the two sections come together, and not with
+    ``sensors:`` (the filtered-angle model, another way to the controller's measurement).
+    """
+    has_imu = top.raw("imu", None) is not None
+    has_estimator = top.raw("estimator", None) is not None
+    if not has_imu and not has_estimator:
+        return None, None, None
+    if has_imu and has_sensors:
+        raise top.error("imu", top.data["imu"], "give either sensors: (filtered angles and "
+                        "odometry) or imu: with estimator: (raw sensors), not both")
+    if has_imu != has_estimator:
+        missing = "estimator" if has_imu else "imu"
+        raise top.error(missing, None, "imu: (the raw sensors) and estimator: (what turns "
+                        "them into the state) are given together")
+    from ballbot.estimators.spec import parse_estimator
+    from ballbot.imu import ImuModel
+    from ballbot.robotfile import parse_imu
+
+    f = top.section("imu")
+    counts = f.integer("encoder_counts_per_rev", robot.sensors.encoder_counts_per_rev,
+                       minimum=0, maximum=MAX_ENCODER_COUNTS)
+    seed = None if f.raw("seed", 0) is None else f.integer("seed", 0, minimum=0)
+    imu = parse_imu(f, robot.imu)  # reads the remaining keys and finishes the section
+    model = _checked(f, lambda: ImuModel(imu=imu, encoder_counts_per_rev=counts))
+    try:
+        model.samples_per_period(sample_time)
+    except BallbotInputError:
+        raise f.error("sample_time", model.sample_time, f"a whole fraction of the controller's "
+                      f"sample_time {sample_time:g} s is required (sample_time / "
+                      "imu.sample_time = 1, 2, 3, ...)") from None
+    estimator = _checked(top, lambda: parse_estimator(top.section("estimator")))
+    return model, estimator, seed
+
+
 def _parse_actuators(top: Fields, robot: RobotParams) -> Any:
     """The ``actuators:`` section: an ActuatorModel or None. The motor defaults to the robot's."""
     if top.raw("actuators", None) is None:
@@ -511,6 +560,10 @@ def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams |
         disturbances=scenario.disturbances, torque_limit=effective_torque_limit(scenario),
         fall_tilt=scenario.fall_tilt, integrator=scenario.integrator,
     )
+    if scenario.imu is not None:
+        raise BallbotInputError(f"{scenario.source_file or scenario.name}: imu: and estimator: "
+                                "are not run by the simulation loop yet (ballbot.imu and "
+                                "ballbot.estimators run them offline)")
     if (scenario.sensors is not None or scenario.actuators is not None
             or scenario.delay_steps > 0):
         kwargs.update(sensors=scenario.sensors, actuators=scenario.actuators,
