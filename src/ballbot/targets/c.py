@@ -517,6 +517,13 @@ class _FunctionPrinter:
                 lines.append(f"    {self.p.real} {name} = {self.p.real_literal(0.0)};")
             else:
                 raise self.fail(self.fn.node, f"local '{name}' of kind {t.kind}")
+        # A local that is only assigned (an entry of a returned tuple the law does not need)
+        # is cast to void, as C compilers warn of a variable set but not used.
+        loaded = {n.id for n in ast.walk(ast.Module(body=self.body, type_ignores=[]))
+                  if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
+        for name in self.locals:
+            if name not in loaded:
+                lines.append(f"    (void){name};")
         for stmt in self.body:
             lines += self.stmt(stmt, "    ")
         lines.append("}")
