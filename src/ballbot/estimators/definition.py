@@ -44,7 +44,7 @@ from ballbot.imu import raw_reading_docs, raw_reading_names, raw_reading_units
 from ballbot.law.definition import LawDefinition, ports_from
 from ballbot.law.layout import Field, Layout
 from ballbot.models.states import N_X
-from ballbot.params import RobotParams
+from ballbot.params import Imu, RobotParams
 
 ESTIMATOR_KINDS: tuple[str, ...] = ("complementary", "ekf")
 """The estimators, by the name a scenario's ``estimator.kind`` gives."""
@@ -69,9 +69,13 @@ class EstimatorSpec:
     accel_gate : float
         The accelerometer corrects the attitude only where ``| |f| - g | <= accel_gate``
         [m/s^2] (``inf``, default: always).
-    compensation : bool
-        Remove the centripetal acceleration ``Omega x (Omega x r_b)`` of the mounting point
-        (from the gyro and the IMU's position) before taking the specific force for gravity.
+    compensate_rotation : bool
+        Remove the acceleration of the mounting point ``r_b`` about the ball centre,
+        ``alpha x r_b + Omega x (Omega x r_b)`` (from the gyro and the IMU's position), before
+        taking the specific force for gravity.
+    compensate_ball : bool
+        Remove the ball centre's acceleration too, the change of the odometry's velocity over
+        the last period (lags by about one period; noisy with coarse encoders).
     velocity_time_constant : float
         Time constant of the first-order low-pass of the ball velocity from the encoders [s]
         (0: none).
@@ -97,7 +101,8 @@ class EstimatorSpec:
     kind: str = "ekf"
     initial_attitude: tuple[float, float, float] | None = None
     accel_gate: float = math.inf
-    compensation: bool = True
+    compensate_rotation: bool = True
+    compensate_ball: bool = True
     velocity_time_constant: float = 0.0
     time_constant: float = 1.0
     gyro_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -129,7 +134,8 @@ class EstimatorSpec:
             object.__setattr__(self, name, tuple(float(v) for v in arr))
         if min(self.attitude_std) < 0.0:
             raise BallbotInputError("estimator attitude_std must be >= 0 [rad]")
-        object.__setattr__(self, "compensation", bool(self.compensation))
+        for name in ("compensate_rotation", "compensate_ball"):
+            object.__setattr__(self, name, bool(getattr(self, name)))
 
     def with_changes(self, **changes: Any) -> EstimatorSpec:
         """A copy with some fields replaced."""
@@ -142,7 +148,8 @@ class EstimatorSpec:
             "initial_attitude_rad": (None if self.initial_attitude is None
                                      else list(self.initial_attitude)),
             "accel_gate_m_per_s2": None if math.isinf(self.accel_gate) else self.accel_gate,
-            "compensation": self.compensation,
+            "compensate_rotation": self.compensate_rotation,
+            "compensate_ball": self.compensate_ball,
             "velocity_time_constant_s": self.velocity_time_constant,
             "gyro_bias_rad_per_s": list(self.gyro_bias),
         }
@@ -184,7 +191,9 @@ def estimator_definition(kind: str, n_wheels: int, dt: float) -> LawDefinition:
         Field("attitude0", (3,), "rad", "initial (phi, theta, psi); with init_from_accel the "
               "yaw only"),
         Field("accel_gate", (), "m/s^2", "accelerometer used where | |f| - g | <= this"),
-        Field("compensation", (), "1", "1: centripetal acceleration of the mounting point "
+        Field("compensate_rotation", (), "1", "1: acceleration of the mounting point about the "
+              "ball centre removed", dtype="int"),
+        Field("compensate_ball", (), "1", "1: acceleration of the ball centre (odometry) "
               "removed", dtype="int"),
         Field("imu_position", (3,), "m", "accelerometer position, body axes from the ball "
               "centre"),
@@ -212,9 +221,13 @@ def estimator_definition(kind: str, n_wheels: int, dt: float) -> LawDefinition:
         Field("started", (1,), "1", "0 until the first sample after a reset", dtype="int"),
         Field("att", (3,), "rad", "attitude estimate (phi, theta, psi)"),
         Field("gyro_prev", (3,), "rad/s", "last gyro reading"),
-        Field("odo_started", (1,), "1", "0 until the odometry's first sample", dtype="int"),
+        Field("odo_started", (1,), "1", "samples the odometry has seen (0, 1, 2: two or more)",
+              dtype="int"),
         Field("enc_prev", (n,), "rad", "last encoder reading"),
         Field("att_prev", (3,), "rad", "attitude estimate of the last sample"),
+        Field("omega_prev", (3,), "rad/s", "body rate of the last sample"),
+        Field("wb_prev", (3,), "rad/s", "body rate in world axes of the last sample"),
+        Field("vraw_prev", (2,), "m/s", "unfiltered ball velocity of the last sample"),
         Field("position", (2,), "m", "ball position estimate"),
         Field("velocity", (2,), "m/s", "ball velocity estimate"),
     ]
@@ -223,6 +236,10 @@ def estimator_definition(kind: str, n_wheels: int, dt: float) -> LawDefinition:
         Field("rates", (3,), "rad/s", "Euler-angle rates"),
         Field("f", (3,), "m/s^2", "specific force taken for gravity"),
         Field("rel", (3,), "rad", "ball rotation relative to the body over the last sample"),
+        Field("wb", (3,), "rad/s", "body rate in world axes (planar: Euler-angle rates)"),
+        Field("dball", (3,), "rad", "ball turn over the last period, world axes"),
+        Field("vraw", (2,), "m/s", "unfiltered ball velocity (middle of the last period)"),
+        Field("acc_c", (2,), "m/s^2", "ball acceleration (change of vraw per second)"),
     ]
     signals = [Field("accel_used", (1,), "1", "1 where the accelerometer corrected the "
                      "attitude")]
@@ -265,7 +282,7 @@ def estimator_definition(kind: str, n_wheels: int, dt: float) -> LawDefinition:
 
 
 def estimator_law(spec: EstimatorSpec, robot: RobotParams, dt: float, *,
-                  imu_position: Any = None, kinematics: str = "3d",
+                  imu: Imu | None = None, kinematics: str = "3d",
                   x0: Any = None) -> tuple[LawDefinition, Any]:
     """The definition and parameter record of an estimator for a robot.
 
@@ -276,8 +293,9 @@ def estimator_law(spec: EstimatorSpec, robot: RobotParams, dt: float, *,
         Its drive (the encoders' kinematics, ``pinv(W)``), ball radius and gravity.
     dt : float
         IMU sample period [s].
-    imu_position : array_like, shape (3,), optional
-        Accelerometer position, body axes [m] (default: the robot's ``imu.position``).
+    imu : Imu, optional
+        The IMU whose readings it gets (its mounting point; default: the robot's ``imu``, a
+        scenario's is ``scenario.imu.imu``).
     kinematics : {"3d", "planar"}
         The odometry's kinematics (the plant's, for ideal sensors to give the true state).
     x0 : array_like, shape (10,), optional
@@ -301,12 +319,13 @@ def estimator_law(spec: EstimatorSpec, robot: RobotParams, dt: float, *,
     n = robot.drive.n_actuators
     d = estimator_definition(spec.kind, n, dt)
     j = ball_angular_velocity_from_wheel_speeds(robot.drive, robot.ball.radius, np.eye(n))
-    position = robot.imu.position if imu_position is None else imu_position
+    position = (robot.imu if imu is None else imu).position
     given = spec.initial_attitude
     values: dict[str, Any] = dict(
         dt=dt, gravity=robot.gravity, init_from_accel=int(given is None),
         attitude0=[0.0, 0.0, float(x0[4])] if given is None else list(given),
-        accel_gate=spec.accel_gate, compensation=int(spec.compensation),
+        accel_gate=spec.accel_gate, compensate_rotation=int(spec.compensate_rotation),
+        compensate_ball=int(spec.compensate_ball),
         imu_position=np.asarray(position, dtype=float), J=j, ball_radius=robot.ball.radius,
         velocity_time_constant=spec.velocity_time_constant, position0=x0[:2],
         planar=int(kinematics == "planar"), gyro_bias=spec.gyro_bias,

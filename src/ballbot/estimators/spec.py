@@ -27,11 +27,13 @@ def parse_estimator(f: Fields) -> EstimatorSpec:
     initial = _initial_attitude(f)
     gate = math.inf if f.raw("accel_gate", None) is None else f.number(
         "accel_gate", positive=True, unit="m/s^2")
-    compensation = f.raw("compensation", _BASE.compensation)
-    if not isinstance(compensation, bool):
-        raise f.error("compensation", compensation, "true or false is required")
+    flags = {}
+    for key in ("compensate_rotation", "compensate_ball"):
+        flags[key] = f.raw(key, getattr(_BASE, key))
+        if not isinstance(flags[key], bool):
+            raise f.error(key, flags[key], "true or false is required")
     values = dict(
-        kind=kind, initial_attitude=initial, accel_gate=gate, compensation=compensation,
+        kind=kind, initial_attitude=initial, accel_gate=gate, **flags,
         velocity_time_constant=f.number("velocity_time_constant", _BASE.velocity_time_constant,
                                         minimum=0.0, maximum=1e3, unit="s"),
         gyro_bias=tuple(_DEG * v for v in f.vector(

@@ -803,6 +803,8 @@ def c_library(definition: LawDefinition, params: Any, *, real: str = "double",
         comment = f"{f.doc} [{f.unit}]" if f.unit else f.doc
         init_lines.append(f"    /* {f.name}: {_comment(comment)} */")
         init_lines.append(f"    {_initializer(getattr(params, f.name), f, pr)},")
+    if not d.params.fields:  # the struct's placeholder member (C99 has no empty initialiser)
+        init_lines.append(f"    {pr.real_literal(0.0)},")
     zero_lines = []
     for role, layout in (("state", d.state), ("work", d.work), ("signals", d.signals)):
         member = {"state": "law", "work": "work", "signals": "signals"}[role]

@@ -7,7 +7,7 @@ Shared by the estimator laws (:mod:`ballbot.estimators`; equations in ``docs/est
 * :func:`propagate`: the attitude from the last sample to this one by the gyro, Heun's rule on
   the Euler-angle kinematics with the gyro samples at both ends (second order in dt);
 * :func:`accel_measurement`: the specific force the filters compare with gravity (with the
-  centripetal term of the mounting offset removed, if asked) and the gate on its magnitude;
+  acceleration of the mounting point removed, as far as asked) and the gate on its magnitude;
 * :func:`complementary_correct`: the complementary filter's blend of the tilt towards the
   accelerometer's;
 * :func:`ekf_start`, :func:`ekf_predict`, :func:`ekf_update`: the extended Kalman filter of
@@ -21,7 +21,13 @@ from __future__ import annotations
 import math
 
 from ballbot.controllers.laws.common import wrap
-from ballbot.estimators.laws.kinematics import cross, euler_rates, gravity_in_body, gravity_tilt
+from ballbot.estimators.laws.kinematics import (
+    cross,
+    euler_rates,
+    gravity_in_body,
+    gravity_tilt,
+    rotate_back,
+)
 from ballbot.law.types import Measurement, Params, Signals, State, Work
 
 I_GYRO = 0
@@ -70,22 +76,42 @@ def body_rate(s: State, w: Work, y: Measurement, bx: float, by: float, bz: float
     w.rates[2] = r2
 
 
-def accel_measurement(p: Params, w: Work, y: Measurement) -> int:
+def accel_measurement(p: Params, s: State, w: Work, y: Measurement) -> int:
     """``w.f``: the specific force taken for gravity; 1 if its magnitude passes the gate.
 
-    With ``p.compensation`` the centripetal acceleration of the mounting point,
-    ``Omega x (Omega x r_b)`` (``w.omega``, ``p.imu_position``), is removed first.
+    With ``p.compensate_rotation`` the acceleration of the mounting point ``r_b``
+    (``p.imu_position``) about the ball centre, ``alpha x r_b + Omega x (Omega x r_b)``, is
+    removed first (``Omega``: ``w.omega``; ``alpha``: its difference over the last period);
+    with ``p.compensate_ball`` the ball centre's, ``R^T [a_x, a_y, 0]`` (``w.acc_c``, from the
+    odometry).
     """
     fx = y[I_ACC]
     fy = y[I_ACC + 1]
     fz = y[I_ACC + 2]
-    if p.compensation != 0:
-        vx, vy, vz = cross(w.omega[0], w.omega[1], w.omega[2], p.imu_position[0],
-                           p.imu_position[1], p.imu_position[2])
-        cx, cy, cz = cross(w.omega[0], w.omega[1], w.omega[2], vx, vy, vz)
+    if p.compensate_rotation != 0:
+        ox = w.omega[0]
+        oy = w.omega[1]
+        oz = w.omega[2]
+        rx = p.imu_position[0]
+        ry = p.imu_position[1]
+        rz = p.imu_position[2]
+        vx, vy, vz = cross(ox, oy, oz, rx, ry, rz)
+        cx, cy, cz = cross(ox, oy, oz, vx, vy, vz)
+        if s.odo_started[0] != 0:
+            k = 1.0 / p.dt
+            tx, ty, tz = cross(k * (ox - s.omega_prev[0]), k * (oy - s.omega_prev[1]),
+                               k * (oz - s.omega_prev[2]), rx, ry, rz)
+            cx += tx
+            cy += ty
+            cz += tz
         fx = fx - cx
         fy = fy - cy
         fz = fz - cz
+    if p.compensate_ball != 0:
+        bx, by, bz = rotate_back(s.att[0], s.att[1], s.att[2], w.acc_c[0], w.acc_c[1], 0.0)
+        fx = fx - bx
+        fy = fy - by
+        fz = fz - bz
     w.f[0] = fx
     w.f[1] = fy
     w.f[2] = fz

@@ -4,8 +4,9 @@ Filter state ``[phi, theta, psi, b_x, b_y, b_z]``: Euler angles (the package's s
 away from the pitch singularity, far beyond a ballbot's fall) and the gyro bias. Per IMU
 sample: predict with the gyro (:func:`~ballbot.estimators.laws.attitude.ekf_predict`), update
 with the accelerometer as a measurement of gravity where its magnitude passes the gate
-(:func:`~ballbot.estimators.laws.attitude.ekf_update`); then the ball's velocity and position by
-:mod:`ballbot.estimators.laws.odometry`. See ``docs/estimation.md``.
+(:func:`~ballbot.estimators.laws.attitude.ekf_update`); the ball's velocity and position by
+:mod:`ballbot.estimators.laws.odometry`, as in the complementary filter. See
+``docs/estimation.md``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,12 @@ from ballbot.estimators.laws.attitude import (
     remember_gyro,
     start_attitude,
 )
-from ballbot.estimators.laws.odometry import odometry_reset, odometry_step, write_estimate
+from ballbot.estimators.laws.odometry import (
+    odometry_position,
+    odometry_reset,
+    odometry_velocity,
+    write_estimate,
+)
 from ballbot.law.types import Command, Measurement, Params, Reference, Signals, State, Work
 
 
@@ -40,7 +46,8 @@ def step(p: Params, s: State, w: Work, y: Measurement, r: Reference, u: Command,
     else:
         ekf_predict(p, s, w, y)
     body_rate(s, w, y, s.bias[0], s.bias[1], s.bias[2])
-    used = accel_measurement(p, w, y)
+    odometry_velocity(p, s, w, y)
+    used = accel_measurement(p, s, w, y)
     if used != 0:
         ekf_update(p, s, w, o)
     else:
@@ -48,10 +55,11 @@ def step(p: Params, s: State, w: Work, y: Measurement, r: Reference, u: Command,
             o.innovation[i] = 0.0
     o.accel_used[0] = used
     body_rate(s, w, y, s.bias[0], s.bias[1], s.bias[2])
+    odometry_velocity(p, s, w, y)
     remember_gyro(s, y)
     for i in range(3):
         o.bias[i] = s.bias[i]
     for i in range(N_EKF):
         o.P_diag[i] = s.P[i, i]
-    odometry_step(p, s, w, y)
+    odometry_position(p, s, w, y)
     write_estimate(s, w, u)

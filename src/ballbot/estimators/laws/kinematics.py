@@ -38,6 +38,20 @@ def rotate(phi: float, theta: float, psi: float, vx: float, vy: float,
             -st * vx + ct * sf * vy + ct * cf * vz)
 
 
+def rotate_back(phi: float, theta: float, psi: float, vx: float, vy: float,
+                vz: float) -> tuple[float, float, float]:
+    """``R^T v``: a world-axes vector in body axes."""
+    sf = math.sin(phi)
+    cf = math.cos(phi)
+    st = math.sin(theta)
+    ct = math.cos(theta)
+    sp = math.sin(psi)
+    cp = math.cos(psi)
+    return (cp * ct * vx + sp * ct * vy - st * vz,
+            (cp * st * sf - sp * cf) * vx + (sp * st * sf + cp * cf) * vy + ct * sf * vz,
+            (cp * st * cf + sp * sf) * vx + (sp * st * cf - cp * sf) * vy + ct * cf * vz)
+
+
 def euler_rate_times(theta: float, psi: float, a: float, b: float,
                      c: float) -> tuple[float, float, float]:
     """``E(theta, psi) [a, b, c]``: Euler-angle rates (or increments) as a world-axes rotation."""

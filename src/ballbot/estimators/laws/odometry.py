@@ -1,24 +1,30 @@
 """The ball's velocity and position from the wheel encoders and the estimated attitude.
 
 The drive kinematics of :mod:`ballbot.sensors` with the body rate from the gyro in place of the
-Euler-angle rates: over the last IMU period the encoders turned by ``d_enc`` (whole counts),
-so the ball turned relative to the body by ``d_rel = J d_enc`` (``J = pinv(W)``, Pham's eq. 5,
-``p.J``: the drive's matrix as data) and
+Euler-angle rates (law subset). Over the last IMU period the encoders turned by ``d_enc``
+(whole counts), so the ball turned relative to the body by ``d_rel = J d_enc`` (``J =
+pinv(W)``, Pham's eq. 5: ``p.J``, the drive's matrix as data). With ``w_b = R Omega`` the
+body's rate in world axes (``Omega``: the gyro less its bias, body axes):
 
-* velocity: ``omega_ball = R (d_rel / dt + Omega)`` (3D kinematics; the planar model's
-  ``d_rel / dt + [phi_dot, theta_dot, psi_dot]`` with ``p.planar``), ``[x_dot, y_dot] =
-  r [omega_ball_y, -omega_ball_x]``, then low-passed with time constant ``p.velocity_time_
-  constant`` (0: none);
-* position: odometry by the midpoint rule, ``d_ball = R_mid d_rel + E_mid d_angles`` at the
-  mean of the last two attitude estimates, ``[dx, dy] = r [d_ball_y, -d_ball_x]``, from
-  ``p.position0``.
+* the ball's turn over the period in world axes, ``d_ball = R_mid d_rel + dt (w_b +
+  w_b_prev) / 2`` (the midpoint rule, ``R_mid`` at the mean of the last two attitude
+  estimates; the planar model's kinematics with ``p.planar``: ``R = I`` and ``w_b`` the
+  Euler-angle rates), so the velocity at the middle of the period is
+  ``v = r [d_ball_y, -d_ball_x] / dt`` (:func:`odometry_velocity`); it lags the instant by
+  dt / 2. The body's turn is the gyro's, not the difference of the attitude estimates, whose
+  corrections by the accelerometer are no rotation of the body;
+* the velocity estimate: ``v`` low-passed with time constant ``p.velocity_time_constant``
+  (0: none); the position: ``v dt`` summed from ``p.position0`` (:func:`odometry_position`);
+* the ball's acceleration, which the attitude filters may remove from the accelerometer: the
+  change of ``v`` over the last period (about one period late).
 
-At the first sample after a reset the encoders' increment is unknown and taken as zero.
+At the first sample after a reset the encoders' increment is unknown and taken as zero (and the
+ball acceleration too, until two increments are known).
 """
 
 from __future__ import annotations
 
-from ballbot.estimators.laws.kinematics import euler_rate_times, rotate
+from ballbot.estimators.laws.kinematics import rotate
 from ballbot.law.types import Command, Measurement, Params, State, Work
 
 I_ENC = 6
@@ -29,14 +35,16 @@ def odometry_reset(s: State) -> None:
     s.odo_started[0] = 0
 
 
-def odometry_step(p: Params, s: State, w: Work, y: Measurement) -> None:
-    """Update ``s.position`` and ``s.velocity`` (reads ``s.att``, ``w.omega``, ``w.rates``)."""
+def odometry_velocity(p: Params, s: State, w: Work, y: Measurement) -> None:
+    """The ball's turn over the last period and its velocity, at the attitude ``s.att``.
+
+    Writes ``w.rel`` (the turn relative to the body), ``w.wb`` (the body rate in world axes
+    now), ``w.dball`` (the ball's turn in world axes), ``w.vraw`` (the ball velocity, at the
+    middle of the period) and ``w.acc_c`` (its change per second; zero until two encoder
+    increments are known).
+    """
     n = p.J.shape[1]
     dt = p.dt
-    r = p.ball_radius
-    phi = s.att[0]
-    theta = s.att[1]
-    psi = s.att[2]
     first = s.odo_started[0] == 0
     for i in range(3):
         acc = 0.0
@@ -45,43 +53,56 @@ def odometry_step(p: Params, s: State, w: Work, y: Measurement) -> None:
                 acc += p.J[i, j] * (y[I_ENC + j] - s.enc_prev[j])
         w.rel[i] = acc
     if p.planar != 0:
-        bx = w.rel[0] / dt + w.rates[0]
-        by = w.rel[1] / dt + w.rates[1]
+        for i in range(3):
+            w.wb[i] = w.rates[i]
     else:
-        bx, by, bz = rotate(phi, theta, psi, w.rel[0] / dt + w.omega[0],
-                            w.rel[1] / dt + w.omega[1], w.rel[2] / dt + w.omega[2])
-    vx = r * by
-    vy = -r * bx
+        c0, c1, c2 = rotate(s.att[0], s.att[1], s.att[2], w.omega[0], w.omega[1], w.omega[2])
+        w.wb[0] = c0
+        w.wb[1] = c1
+        w.wb[2] = c2
     if first:
+        for i in range(3):
+            w.dball[i] = dt * w.wb[i]
+    else:
+        for i in range(3):
+            w.dball[i] = 0.5 * dt * (w.wb[i] + s.wb_prev[i])
+    if p.planar != 0:
+        for i in range(3):
+            w.dball[i] = w.dball[i] + w.rel[i]
+    else:
+        ax, ay, az = rotate(0.5 * (s.att[0] + s.att_prev[0]), 0.5 * (s.att[1] + s.att_prev[1]),
+                            0.5 * (s.att[2] + s.att_prev[2]), w.rel[0], w.rel[1], w.rel[2])
+        w.dball[0] = w.dball[0] + ax
+        w.dball[1] = w.dball[1] + ay
+        w.dball[2] = w.dball[2] + az
+    w.vraw[0] = p.ball_radius * w.dball[1] / dt
+    w.vraw[1] = -p.ball_radius * w.dball[0] / dt
+    for i in range(2):
+        w.acc_c[i] = (w.vraw[i] - s.vraw_prev[i]) / dt if s.odo_started[0] > 1 else 0.0
+
+
+def odometry_position(p: Params, s: State, w: Work, y: Measurement) -> None:
+    """Update ``s.velocity`` and ``s.position`` and keep this sample for the next one."""
+    n = p.J.shape[1]
+    if s.odo_started[0] == 0:
         s.position[0] = p.position0[0]
         s.position[1] = p.position0[1]
-        s.velocity[0] = vx
-        s.velocity[1] = vy
-        s.odo_started[0] = 1
+        s.velocity[0] = w.vraw[0]
+        s.velocity[1] = w.vraw[1]
     else:
-        a = p.velocity_time_constant / (p.velocity_time_constant + dt)
-        s.velocity[0] = a * s.velocity[0] + (1.0 - a) * vx
-        s.velocity[1] = a * s.velocity[1] + (1.0 - a) * vy
-        d0 = phi - s.att_prev[0]
-        d1 = theta - s.att_prev[1]
-        d2 = psi - s.att_prev[2]
-        if p.planar != 0:
-            dbx = w.rel[0] + d0
-            dby = w.rel[1] + d1
-        else:
-            mphi = 0.5 * (phi + s.att_prev[0])
-            mtheta = 0.5 * (theta + s.att_prev[1])
-            mpsi = 0.5 * (psi + s.att_prev[2])
-            ax, ay, az = rotate(mphi, mtheta, mpsi, w.rel[0], w.rel[1], w.rel[2])
-            ex, ey, ez = euler_rate_times(mtheta, mpsi, d0, d1, d2)
-            dbx = ax + ex
-            dby = ay + ey
-        s.position[0] = s.position[0] + r * dby
-        s.position[1] = s.position[1] - r * dbx
+        a = p.velocity_time_constant / (p.velocity_time_constant + p.dt)
+        for i in range(2):
+            s.velocity[i] = a * s.velocity[i] + (1.0 - a) * w.vraw[i]
+            s.position[i] = s.position[i] + p.dt * w.vraw[i]
+    s.odo_started[0] = min(s.odo_started[0] + 1, 2)
     for j in range(n):
         s.enc_prev[j] = y[I_ENC + j]
     for i in range(3):
         s.att_prev[i] = s.att[i]
+        s.wb_prev[i] = w.wb[i]
+        s.omega_prev[i] = w.omega[i]
+    for i in range(2):
+        s.vraw_prev[i] = w.vraw[i]
 
 
 def write_estimate(s: State, w: Work, u: Command) -> None:
