@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from ballbot.errors import BallbotInputError
-from ballbot.models.newton_euler import euler_rate_bias, euler_rate_matrix, rotation
+from ballbot.models.newton_euler import cross, euler_rate_bias, euler_rate_matrix, rotation
 from ballbot.models.states import N_X
 from ballbot.params import Imu, InertialSensor, RobotParams
 from ballbot.sensors import quantize_angle
@@ -98,6 +98,11 @@ def _check_state(x: np.ndarray, what: str = "x") -> np.ndarray:
     return x
 
 
+def _frames(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, E) at a state."""
+    return rotation(x[2], x[3], x[4]), euler_rate_matrix(x[3], x[4])
+
+
 def body_rate(x: np.ndarray) -> np.ndarray:
     """The body's angular velocity in body axes, ``Omega = R^T E [phi_dot, theta_dot, psi_dot]``.
 
@@ -112,7 +117,18 @@ def body_rate(x: np.ndarray) -> np.ndarray:
         [rad/s].
     """
     x = _check_state(x)
-    return rotation(x[2], x[3], x[4]).T @ (euler_rate_matrix(x[3], x[4]) @ x[7:10])
+    rot, e = _frames(x)
+    return rot.T @ (e @ x[7:10])
+
+
+def _point_acceleration(rot: np.ndarray, e: np.ndarray, x: np.ndarray, x_dot: np.ndarray,
+                        position: Any) -> np.ndarray:
+    rates = x[7:10]
+    omega = e @ rates
+    alpha = e @ x_dot[7:10] + euler_rate_bias(x[3], x[4], rates)
+    rho = rot @ np.asarray(position, dtype=float)
+    a_c = np.array([x_dot[5], x_dot[6], 0.0])
+    return a_c + cross(alpha, rho) + cross(omega, cross(omega, rho))
 
 
 def point_acceleration(x: np.ndarray, x_dot: np.ndarray, position: np.ndarray) -> np.ndarray:
@@ -135,13 +151,8 @@ def point_acceleration(x: np.ndarray, x_dot: np.ndarray, position: np.ndarray) -
     """
     x = _check_state(x)
     x_dot = _check_state(x_dot, "x_dot")
-    rates, accel = x[7:10], x_dot[7:10]
-    e = euler_rate_matrix(x[3], x[4])
-    omega = e @ rates
-    alpha = e @ accel + euler_rate_bias(x[3], x[4], rates)
-    rho = rotation(x[2], x[3], x[4]) @ np.asarray(position, dtype=float)
-    a_c = np.array([x_dot[5], x_dot[6], 0.0])
-    return a_c + np.cross(alpha, rho) + np.cross(omega, np.cross(omega, rho))
+    rot, e = _frames(x)
+    return _point_acceleration(rot, e, x, x_dot, position)
 
 
 def specific_force(x: np.ndarray, x_dot: np.ndarray, position: np.ndarray,
@@ -161,9 +172,20 @@ def specific_force(x: np.ndarray, x_dot: np.ndarray, position: np.ndarray,
     ndarray, shape (3,)
         [m/s^2]; ``[0, 0, g]`` at rest upright.
     """
-    a = point_acceleration(x, x_dot, position)
-    x = np.asarray(x, dtype=float)
-    return rotation(x[2], x[3], x[4]).T @ (a - gravity * _G_VEC_UNIT)
+    x = _check_state(x)
+    x_dot = _check_state(x_dot, "x_dot")
+    rot, e = _frames(x)
+    return rot.T @ (_point_acceleration(rot, e, x, x_dot, position) - gravity * _G_VEC_UNIT)
+
+
+def _ideal(x: np.ndarray, x_dot: np.ndarray, position: Any,
+           gravity: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Omega, f) of an ideal IMU, body axes (one evaluation of R and E)."""
+    x = _check_state(x)
+    x_dot = _check_state(x_dot, "x_dot")
+    rot, e = _frames(x)
+    force = rot.T @ (_point_acceleration(rot, e, x, x_dot, position) - gravity * _G_VEC_UNIT)
+    return rot.T @ (e @ x[7:10]), force
 
 
 @functools.lru_cache(maxsize=64)
@@ -339,8 +361,8 @@ def raw_reading(model: ImuModel, x: np.ndarray, x_dot: np.ndarray, wheel_angles:
     imu = model.imu
     g_b = np.asarray(imu.gyro.bias if gyro_bias is None else gyro_bias, dtype=float)
     a_b = np.asarray(imu.accelerometer.bias if accel_bias is None else accel_bias, dtype=float)
-    gyro = sensor_matrix(imu.gyro.scale_error, imu.gyro.misalignment) @ body_rate(x) + g_b
-    force = specific_force(x, x_dot, imu.position, gravity)
+    rate, force = _ideal(x, x_dot, imu.position, gravity)
+    gyro = sensor_matrix(imu.gyro.scale_error, imu.gyro.misalignment) @ rate + g_b
     acc = sensor_matrix(imu.accelerometer.scale_error, imu.accelerometer.misalignment) @ force
     acc = acc + a_b
     if white is not None:

@@ -78,7 +78,7 @@ UNKNOWNS: tuple[str, ...] = (
 )
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors (faster than :func:`numpy.cross` for single vectors)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                      a[0] * b[1] - a[1] * b[0]])
@@ -283,10 +283,10 @@ class NewtonEulerBallbot:
         j_a[:, 2:] = kin["E"]
         rho_x = _skew(rho)
         j_p = j_c - rho_x @ j_a
-        a_p0 = -rho_x @ alpha0 + _cross(omega, _cross(omega, rho))
+        a_p0 = -rho_x @ alpha0 + cross(omega, cross(omega, rho))
         # omega_rel_dot = (R^T (J_b - J_a)) q_ddot + w0 (body axes)
         j_rel = rmat.T @ (j_b - j_a)
-        w0 = -_cross(kin["Omega"], rmat.T @ kin["omega_b"]) - rmat.T @ alpha0
+        w0 = -cross(kin["Omega"], rmat.T @ kin["omega_b"]) - rmat.T @ alpha0
         i_world = rmat @ self._ip @ rmat.T
         # Torque on the ball through the actuators, world axes: R W^T s (per unit s).
         g_world = rmat @ self.wheel_speed_matrix.T
@@ -303,12 +303,12 @@ class NewtonEulerBallbot:
         if force is not None:
             fv = np.asarray(force, dtype=dtype)
             f_e = f_e + fv
-            m_e = m_e + _cross(rmat @ np.array([0.0, 0.0, height]), fv)
+            m_e = m_e + cross(rmat @ np.array([0.0, 0.0, height]), fv)
         if torque is not None:
             m_e = m_e + np.asarray(torque, dtype=dtype)
         # m_e holds the external moment about the ball centre; about the centre of mass add
         # (0 - rho) x F_e.
-        m_e = m_e - _cross(rho, f_e)
+        m_e = m_e - cross(rho, f_e)
 
         n_a = self._n_act
         size = 12 + n_a
@@ -336,7 +336,7 @@ class NewtonEulerBallbot:
         mat[9:12, 0:5] = i_world @ j_a
         mat[9:12, 9:12] = rho_x
         mat[9:12, 12:] = g_world
-        rhs[9:12] = -i_world @ alpha0 - _cross(omega, i_world @ omega) - tau_f + m_e
+        rhs[9:12] = -i_world @ alpha0 - cross(omega, i_world @ omega) - tau_f + m_e
         # Actuators, about their axles: I_a psi_ddot_i + s_i = tau_i,
         # psi_ddot = W omega_rel_dot.
         i_a = self.robot.drive.actuator_inertia
@@ -390,7 +390,7 @@ class NewtonEulerBallbot:
         f = np.asarray(force, dtype=float)
         m = np.asarray(torque, dtype=float)
         # velocity of the point: [x_dot, y_dot, 0] + omega x arm, omega = E q_dot_angles
-        q_ang = e.T @ (_cross(arm, f) + m)
+        q_ang = e.T @ (cross(arm, f) + m)
         return np.concatenate([f[:2], q_ang])
 
     def energy(self, x: np.ndarray) -> float:
@@ -404,7 +404,7 @@ class NewtonEulerBallbot:
         kin = self._kinematics(x)
         rb = self.robot
         v_c = np.array([x[5], x[6], 0.0])
-        v_p = v_c + _cross(kin["omega"], kin["rho"])
+        v_p = v_c + cross(kin["omega"], kin["rho"])
         om, rel = kin["Omega"], kin["omega_rel"]
         kinetic = 0.5 * (
             rb.ball.mass * v_c @ v_c + rb.ball.inertia * kin["omega_b"] @ kin["omega_b"]
