@@ -162,9 +162,9 @@ def test_ideal_sensors_rotation_gives_the_true_state(kind):
     xs, xds, wheels = rotation_truth()
     est = _estimator(kind, x0=xs[0])
     e = est.run(_readings(ImuModel(), xs, xds, wheels)) - xs
-    assert np.max(np.abs(e[:, 2:4])) <= 5e-6  # tilt [rad]; measured 6e-7
+    assert np.max(np.abs(e[:, 2:4])) <= 5e-6  # tilt [rad]; measured 1.0e-6, 1.6e-6
     # yaw: the EKF's z bias, seen only through the tilt, absorbs some of the integration error
-    # (measured 1e-6 rad/s: 3.4e-5 rad over 30 s; the complementary filter: 1e-6 rad)
+    # (measured 1e-6 rad/s: 3.4e-5 rad over 30 s; the complementary filter: 9e-7 rad)
     assert np.max(np.abs(e[:, 4])) <= (1e-4 if kind == "ekf" else 5e-6)
     assert np.max(np.abs(e[:, 7:10])) <= 1e-5  # Euler rates [rad/s]; measured 1.3e-6
     assert np.max(np.abs(e[:, 0:2])) <= 5e-6  # position [m]; measured 6e-7
@@ -287,7 +287,7 @@ def test_convergence_from_a_wrong_initial_attitude(kind, tuning, settle):
     if kind == "complementary":
         # a first-order filter: the error decays at the rate 1 / tau; the gyro integrated at
         # the wrong attitude couples roll and pitch errors while the body turns, which slows
-        # it a little (measured: 1.85 / s over the first 2 s, for 2 / s)
+        # it a little (measured: 1.83 / s over the first 2 s, for 2 / s)
         size = np.abs(e).max(axis=1)
         rate = -math.log(size[t >= 2.0][0] / size[0]) / 2.0
         assert 0.85 / 0.5 <= rate <= 1.05 / 0.5
