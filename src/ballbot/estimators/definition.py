@@ -27,10 +27,11 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
+from ballbot.controllers.law_controller import LawRunner
 from ballbot.controllers.laws import common as _common
 from ballbot.controllers.lti import MEASUREMENT_PORTS, command_ports
 from ballbot.drives import ball_angular_velocity_from_wheel_speeds
@@ -277,7 +278,7 @@ def estimator_definition(kind: str, n_wheels: int, dt: float) -> LawDefinition:
         measurement=ports_from(names, raw_reading_units(n), raw_reading_docs(n)),
         reference=command_ports(n),
         command=MEASUREMENT_PORTS,
-        dt=float(dt), doc=_DOC[kind],
+        dt=float(dt), doc=_DOC[kind], reset_name="estimator_reset",
     )
 
 
@@ -340,16 +341,6 @@ def estimator_law(spec: EstimatorSpec, robot: RobotParams, dt: float, *,
 
 
 # --------------------------------------------------------------------------- running one
-class EstimatorRunner(Protocol):
-    """What runs an estimator's law sample by sample (its Python target or a C build)."""
-
-    def reset(self) -> None: ...
-
-    def step(self, y: np.ndarray, r: np.ndarray) -> np.ndarray: ...
-
-    def signal_values(self) -> dict[str, float]: ...
-
-
 class LawEstimator:
     """An estimator defined by a law, run once per IMU sample.
 
@@ -361,7 +352,7 @@ class LawEstimator:
         The estimator kind.
     spec : EstimatorSpec, optional
         The tuning it was built from.
-    runner : EstimatorRunner, optional
+    runner : LawRunner, optional
         Default: the Python target, ``definition.instance(params)``.
 
     Attributes
@@ -374,14 +365,14 @@ class LawEstimator:
 
     def __init__(self, definition: LawDefinition, params: Any, *, name: str,
                  spec: EstimatorSpec | None = None,
-                 runner: EstimatorRunner | None = None) -> None:
+                 runner: LawRunner | None = None) -> None:
         self.definition = definition
         self.params = params
         self.name = name
         self.spec = spec
         self.dt = definition.dt
         self.n_wheels = definition.n_r
-        self.runner: EstimatorRunner = definition.instance(params) if runner is None else runner
+        self.runner: LawRunner = definition.instance(params) if runner is None else runner
 
     @classmethod
     def build(cls, spec: EstimatorSpec, robot: RobotParams, dt: float,
@@ -390,7 +381,7 @@ class LawEstimator:
         d, params = estimator_law(spec, robot, dt, **options)
         return cls(d, params, name=spec.kind, spec=spec)
 
-    def with_runner(self, runner: EstimatorRunner) -> LawEstimator:
+    def with_runner(self, runner: LawRunner) -> LawEstimator:
         """The same estimator run by another runner (e.g. its C build)."""
         return LawEstimator(self.definition, self.params, name=self.name, spec=self.spec,
                             runner=runner)

@@ -21,17 +21,10 @@ from ballbot.estimators.laws.attitude import (
 )
 from ballbot.estimators.laws.odometry import (
     odometry_position,
-    odometry_reset,
     odometry_velocity,
     write_estimate,
 )
 from ballbot.law.types import Command, Measurement, Params, Reference, Signals, State, Work
-
-
-def reset(p: Params, s: State) -> None:
-    """Start over: the next sample initialises the attitude and the odometry."""
-    s.started[0] = 0
-    odometry_reset(s)
 
 
 def step(p: Params, s: State, w: Work, y: Measurement, r: Reference, u: Command,

@@ -30,8 +30,10 @@ from ballbot.law.types import Command, Measurement, Params, State, Work
 I_ENC = 6
 
 
-def odometry_reset(s: State) -> None:
-    """Forget the last encoder reading."""
+def estimator_reset(p: Params, s: State) -> None:
+    """Start over (every estimator's reset): the next sample initialises the attitude, the
+    filter and the odometry."""
+    s.started[0] = 0
     s.odo_started[0] = 0
 
 
