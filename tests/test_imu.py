@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ballbot.controllers.lti import ZeroController
+from ballbot.controllers.registry import make_controller
 from ballbot.errors import BallbotInputError
 from ballbot.imu import (
     N_DRAWS,
@@ -60,7 +60,7 @@ def fall(robot):
     x0 = np.zeros(10)
     x0[2], x0[3], x0[4] = 0.03, -0.05, 0.4
     x0[5], x0[9] = 0.2, 0.5  # rolling and turning, so every term of a_p is there
-    res = simulate(plant, ZeroController(3, 0.01), x0=x0, t_final=1.0,
+    res = simulate(plant, make_controller(robot, "none", dt=0.01), x0=x0, t_final=1.0,
                    fall_tilt=math.radians(40.0), rtol=1e-10, atol=1e-12)
     xs = res.states
     xds = np.array([plant.dynamics(t, x, u) for t, x, u in zip(res.time, xs, res.inputs,
