@@ -517,6 +517,13 @@ class _FunctionPrinter:
                 lines.append(f"    {self.p.real} {name} = {self.p.real_literal(0.0)};")
             else:
                 raise self.fail(self.fn.node, f"local '{name}' of kind {t.kind}")
+        # A local that is only assigned (an entry of a returned tuple the law does not need)
+        # is cast to void, as C compilers warn of a variable set but not used.
+        loaded = {n.id for n in ast.walk(ast.Module(body=self.body, type_ignores=[]))
+                  if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
+        for name in self.locals:
+            if name not in loaded:
+                lines.append(f"    (void){name};")
         for stmt in self.body:
             lines += self.stmt(stmt, "    ")
         lines.append("}")
@@ -796,6 +803,8 @@ def c_library(definition: LawDefinition, params: Any, *, real: str = "double",
         comment = f"{f.doc} [{f.unit}]" if f.unit else f.doc
         init_lines.append(f"    /* {f.name}: {_comment(comment)} */")
         init_lines.append(f"    {_initializer(getattr(params, f.name), f, pr)},")
+    if not d.params.fields:  # the struct's placeholder member (C99 has no empty initialiser)
+        init_lines.append(f"    {pr.real_literal(0.0)},")
     zero_lines = []
     for role, layout in (("state", d.state), ("work", d.work), ("signals", d.signals)):
         member = {"state": "law", "work": "work", "signals": "signals"}[role]
