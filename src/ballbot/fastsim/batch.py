@@ -802,6 +802,9 @@ def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
         # motor drivers (electrical dynamics, voltage and current limits, backlash) are only
         # in the reference simulator
         raise NotCompiled("motor drivers (the actuators: section) run only in the Python loop")
+    if getattr(scenario, "imu", None) is not None:
+        raise NotCompiled("raw sensors and an estimator (the imu: and estimator: sections) do "
+                          "not run in the compiled loop yet")
     controller = scenario_controller(design)
     try:
         lti = fast_controller(controller)
