@@ -216,7 +216,8 @@ def read_result_dir(result_dir: str | Path) -> tuple[SimResult, dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------- parquet
-def _pyarrow() -> tuple[Any, Any]:
+def require_pyarrow() -> tuple[Any, Any]:
+    """``(pyarrow, pyarrow.parquet)``, or one line naming the ``export`` extra."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -243,7 +244,7 @@ def to_parquet(result: SimResult, path: str | Path, *, scenario: str = "") -> Pa
     Path
         The file written.
     """
-    pa, pq = _pyarrow()
+    pa, pq = require_pyarrow()
     fields, arrays = [], []
     for name, unit, values in result.columns():
         fields.append(pa.field(name, pa.float64(), metadata={b"unit": unit.encode()}))
@@ -258,7 +259,7 @@ def to_parquet(result: SimResult, path: str | Path, *, scenario: str = "") -> Pa
 
 def from_parquet(path: str | Path) -> SimResult:
     """Read a Parquet file written by :func:`to_parquet` into a :class:`SimResult`."""
-    pa, pq = _pyarrow()
+    pa, pq = require_pyarrow()
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as exc:
@@ -272,7 +273,8 @@ def from_parquet(path: str | Path) -> SimResult:
 
 
 # --------------------------------------------------------------------------- MATLAB
-def _cell(items: list[str]) -> np.ndarray:
+def mat_cell(items: list[str]) -> np.ndarray:
+    """A 1 x n MATLAB cell array of strings (for :func:`scipy.io.savemat`)."""
     out = np.empty((1, len(items)), dtype=object)
     for i, s in enumerate(items):
         out[0, i] = s
@@ -314,8 +316,8 @@ def to_mat(result: SimResult, path: str | Path, *, scenario: str = "",
         if not _MATLAB_NAME.match(name) or name in _RESERVED_MAT_FIELDS:
             raise BallbotInputError(f"signal '{name}' cannot be a MATLAB struct field name")
         struct[name] = np.asarray(values, dtype=np.float64).reshape(-1, 1)
-    struct["names"] = _cell([n for n, _, _ in cols])
-    struct["units"] = _cell([u or "-" for _, u, _ in cols])
+    struct["names"] = mat_cell([n for n, _, _ in cols])
+    struct["units"] = mat_cell([u or "-" for _, u, _ in cols])
     meta = _metadata(result, scenario)
     struct["meta"] = {
         "format_version": float(FORMAT_VERSION),
@@ -327,9 +329,9 @@ def to_mat(result: SimResult, path: str | Path, *, scenario: str = "",
         "robot_name": result.robot_name,
         "controller_name": result.controller_name,
         "reference_name": result.reference_name,
-        "state_names": _cell(list(result.state_names)),
-        "input_names": _cell(list(result.input_names)),
-        "signal_names": _cell(list(result.signals)),
+        "state_names": mat_cell(list(result.state_names)),
+        "input_names": mat_cell(list(result.input_names)),
+        "signal_names": mat_cell(list(result.signals)),
         "settings_json": json.dumps(meta["settings"], allow_nan=False),
         "disturbances_json": json.dumps(meta["disturbances"], allow_nan=False),
     }
@@ -338,7 +340,7 @@ def to_mat(result: SimResult, path: str | Path, *, scenario: str = "",
     return atomic_write_bytes(path, buf.getvalue())
 
 
-def _as_str_list(value: Any) -> list[str]:
+def mat_strings(value: Any) -> list[str]:
     """A cell array as loaded with ``simplify_cells=True``: list, str or array."""
     if isinstance(value, str):
         return [value]
@@ -359,13 +361,13 @@ def from_mat(path: str | Path, *, variable: str = "result") -> SimResult:
         raise BallbotInputError(f"{path}: no struct variable '{variable}'")
     struct = data[variable]
     try:
-        names = _as_str_list(struct["names"])
-        units = ["" if u == "-" else u for u in _as_str_list(struct["units"])]
+        names = mat_strings(struct["names"])
+        units = ["" if u == "-" else u for u in mat_strings(struct["units"])]
         m = struct["meta"]
         unit_of = dict(zip(names, units, strict=True))
-        state_names = _as_str_list(m["state_names"])
-        input_names = _as_str_list(m["input_names"])
-        signal_names = _as_str_list(m["signal_names"])
+        state_names = mat_strings(m["state_names"])
+        input_names = mat_strings(m["input_names"])
+        signal_names = mat_strings(m["signal_names"])
         meta = {
             "status": m["status"], "t_end": float(m["t_end"]), "reason": m["reason"],
             "plant_name": m["plant_name"], "robot_name": m["robot_name"],
