@@ -300,6 +300,36 @@ def cmd_new(args: argparse.Namespace) -> None:
     print(f"wrote {path}: edit it, then: {use}")
 
 
+def cmd_identify(args: argparse.Namespace) -> None:
+    """Fit a robot's parameters to logged runs and write the identified robot file."""
+    from ballbot.identification import (
+        IdentifyOptions,
+        identify,
+        plot_identification,
+        report_text,
+        write_robot_file,
+    )
+    from ballbot.newfiles import check_new_file_target
+
+    out = check_new_file_target(args.out, args.force)  # before the fit, which takes a while
+    options = IdentifyOptions(window=args.window, sensor_bias=not args.no_sensor_bias,
+                              initial_states=args.initial_states)
+    ident = identify(args.logs, args.robot, args.free, model=args.model, options=options)
+    logs = (" ".join(args.logs) if len(args.logs) <= 3
+            else f"{args.logs[0]} ... ({len(args.logs)} logs)")
+    path = write_robot_file(ident, out, base=args.robot, name=args.name, log_names=args.logs,
+                            force=args.force,
+                            made_by=f"'ballbot identify {logs} --robot {args.robot} --free "
+                                    f"{args.free}' (ballbot {version()})")
+    plots = plot_identification(ident, args.plot) if args.plot else []
+    report = dict(ident.report, robot_file=str(path), plots=[str(p) for p in plots])
+    if args.format == "json":
+        _print_json(report)
+        return
+    print(report_text(report))
+    print(f"wrote {path}" + (f" and {', '.join(map(str, plots))}" if plots else ""))
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """Run the four Pham scenarios and write results, plots and a metrics table."""
     from ballbot.runner import group_warnings, run_demo
@@ -613,6 +643,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default=None, metavar="ROBOT",
                    help="scenario only: built-in robot name or robot file to use instead")
     p.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    p = add("identify", cmd_identify, "fit a robot's parameters (masses, centre of mass, "
+            "inertias, friction, motor constants) to logged runs and write the identified "
+            "robot file (docs/identification.md; Parquet logs need the 'export' extra)")
+    p.add_argument("logs", nargs="+", metavar="LOG",
+                   help="run logs: .csv, .parquet or .mat (docs/log-file.md)")
+    p.add_argument("--robot", required=True, metavar="ROBOT",
+                   help="built-in robot name or robot file: the fixed values, the free ones' "
+                        "starting values and the IMU's mounting")
+    p.add_argument("--free", required=True, metavar="PATHS",
+                   help="comma-separated robot-file paths to fit, e.g. body.mass,"
+                        "body.com_height,friction.ball_ground_viscous (body.inertia: all "
+                        "three, body.inertia[1]: one)")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="identified robot file to write (.yaml)")
+    p.add_argument("--name", default=None,
+                   help="its name field (default: the robot's name with -identified)")
+    p.add_argument("--model", choices=("3d", "planar"), default=None,
+                   help="model to fit (default: the logs' own where they say, else 3d)")
+    p.add_argument("--window", type=_positive_float, default=0.5, metavar="S",
+                   help="length of the fitted windows in s (default: 0.5)")
+    p.add_argument("--initial-states", choices=("estimator", "truth"), default="estimator",
+                   help="where each window's state starts: an EKF over the readings "
+                        "(default) or a simulated log's true_ columns")
+    p.add_argument("--no-sensor-bias", action="store_true",
+                   help="do not fit the gyro's and accelerometer's constant biases")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="also plot fitted against logged readings and the residuals")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists")
     p = add("demo", cmd_demo, "run the Pham et al. scenarios and write results and plots")
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
     p.add_argument("--model", choices=("planar", "3d"), default="planar",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
@@ -41,6 +42,86 @@ def _set_top_field(text: str, field: str, value: str) -> str:
         at = head.end() if head else 0
         return text[:at] + new + "\n" + text[at:]
     return text[:m.start()] + new + (m["comment"] or "") + text[m.end():]
+
+
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip(" "))
+
+
+def _is_content(line: str) -> bool:
+    stripped = line.strip()
+    return bool(stripped) and not stripped.startswith("#")
+
+
+def _comment_of(rest: str) -> str:
+    """The trailing ``  # comment`` of a value's text (outside quotes), or ``""``."""
+    quote = ""
+    for i, c in enumerate(rest):
+        if quote:
+            quote = "" if c == quote else quote
+        elif c in "'\"":
+            quote = c
+        elif c == "#" and (i == 0 or rest[i - 1] in " \t"):
+            j = i
+            while j > 0 and rest[j - 1] in " \t":
+                j -= 1
+            return rest[j:]
+    return ""
+
+
+def set_field_text(text: str, keys: tuple[str, ...], value: str) -> str:
+    """``text`` (YAML, block mappings) with the field at ``keys`` set to ``value``.
+
+    The field's line keeps its trailing comment; a value spread over the following, deeper
+    indented lines (a block list) is replaced; a missing key (or section) is added at the end
+    of its mapping. The caller loads the result back: a file this does not understand (a flow
+    mapping ``{...}`` holding the key) comes out unloadable or unchanged, never silently
+    different elsewhere.
+
+    Parameters
+    ----------
+    text : str
+    keys : tuple of str
+        The path, e.g. ``("body", "mass")`` or ``("provenance", "body.mass")``.
+    value : str
+        The new value as YAML text (a scalar or a flow list).
+    """
+    lines = text.split("\n")
+    start, end, indent = 0, len(lines), 0
+    for depth, key in enumerate(keys):
+        pattern = re.compile(rf"^ {{{indent}}}(?:{re.escape(key)}|'{re.escape(key)}'|"
+                             rf'"{re.escape(key)}")[ \t]*:(?P<rest>.*)$')
+        found = None
+        for i in range(start, end):
+            if _is_content(lines[i]) and _indent(lines[i]) == indent and pattern.match(lines[i]):
+                found = i
+                break
+        last = depth == len(keys) - 1
+        if found is None:
+            at = end
+            while at > start and not _is_content(lines[at - 1]):
+                at -= 1
+            pad = " " * indent
+            if last:
+                lines.insert(at, f"{pad}{key}: {value}")
+                return "\n".join(lines)
+            lines.insert(at, f"{pad}{key}:")
+            start, end, indent = at + 1, at + 1, indent + 2
+            continue
+        stop = found + 1
+        while stop < end and (not _is_content(lines[stop]) or _indent(lines[stop]) > indent):
+            stop += 1
+        while stop > found + 1 and not _is_content(lines[stop - 1]):
+            stop -= 1  # trailing blank lines and comments belong to what follows
+        if last:
+            rest = pattern.match(lines[found])["rest"]  # type: ignore[index]
+            head = lines[found][:len(lines[found]) - len(rest)]
+            lines[found:stop] = [f"{head} {value}{_comment_of(rest)}"]
+            return "\n".join(lines)
+        children = [j for j in range(found + 1, stop) if _is_content(lines[j])]
+        start, end = found + 1, stop
+        indent = _indent(lines[children[0]]) if children else indent + 2
+    return "\n".join(lines)  # pragma: no cover - keys is never empty
 
 
 def _check_name(name: str) -> None:
@@ -115,10 +196,24 @@ def new_file_text(kind: str, name: str, from_: str, out: Path, *,
     return header + text
 
 
+def check_new_file_target(out: str | Path, force: bool = False) -> Path:
+    """``out`` as a Path if a new YAML file may be written there (one line if not)."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise BallbotInputError(f"{out} exists: choose another --out, or --force to replace it")
+    if out.suffix.lower() not in (".yaml", ".yml"):
+        raise BallbotInputError(f"--out {out}: a .yaml file name is required")
+    return out
+
+
 def write_new_file(kind: str, name: str, from_: str, out: str | Path, *,
                    robot: str | None = None, force: bool = False,
-                   made_by: str = "ballbot") -> Path:
+                   made_by: str = "ballbot",
+                   edit: Callable[[str], str] | None = None) -> Path:
     """Write a new robot or scenario file (:func:`new_file_text`) that loads, and return its path.
+
+    ``edit`` changes the copy's text before it is loaded back (e.g. fitted values,
+    :func:`set_field_text`).
 
     Raises
     ------
@@ -128,12 +223,10 @@ def write_new_file(kind: str, name: str, from_: str, out: str | Path, *,
     """
     from ballbot.resultfiles import atomic_write_text
 
-    out = Path(out)
-    if out.exists() and not force:
-        raise BallbotInputError(f"{out} exists: choose another --out, or --force to replace it")
-    if out.suffix.lower() not in (".yaml", ".yml"):
-        raise BallbotInputError(f"--out {out}: a .yaml file name is required")
+    out = check_new_file_target(out, force)
     text = new_file_text(kind, name, from_, out, robot=robot, made_by=made_by)
+    if edit is not None:
+        text = edit(text)
     out.parent.mkdir(parents=True, exist_ok=True)
     # checked from its own folder (relative robot paths), under a name no loader would take
     tmp = out.with_name(f".{out.name}.new.yaml")
