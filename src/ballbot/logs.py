@@ -252,8 +252,8 @@ class RunLog:
     # ----------------------------------------------------------------- from columns
     @classmethod
     def from_columns(cls, columns: Sequence[tuple[str, str, Any]], *, meta: LogMeta | None = None,
-                     name: str = "<log>",
-                     row_label: Callable[[int], str] | None = None) -> RunLog:
+                     name: str = "<log>", row_label: Callable[[int], str] | None = None,
+                     header: str = "header row") -> RunLog:
         """A log from named columns, checked (one line naming the file, column and row).
 
         Parameters
@@ -265,10 +265,12 @@ class RunLog:
             The file, for messages.
         row_label : callable, optional
             ``k -> "row k+1 (line L)"``: how a message names the 0-based data row ``k``.
+        header : str
+            How a message names the header (``"header row, line 8"``).
         """
         label = row_label or (lambda k: f"row {k + 1}")
         where = short_path(name)
-        by_name = _checked_columns(where, list(columns), label)
+        by_name = _checked_columns(where, list(columns), label, header)
         n = _wheel_count(by_name)
         col = {k: np.asarray(v[1], dtype=float) for k, v in by_name.items()}
         known = {n_ for n_, _ in log_columns(n, voltages=True, truth=True)}
@@ -328,7 +330,8 @@ def _wheel_count(by_name: Mapping[str, Any]) -> int:
 
 
 def _checked_columns(where: str, columns: list[tuple[str, str, Any]],
-                     label: Callable[[int], str]) -> dict[str, tuple[str, np.ndarray]]:
+                     label: Callable[[int], str],
+                     header: str = "header row") -> dict[str, tuple[str, np.ndarray]]:
     """The columns by name, after every check of the module docstring (one line each)."""
     if not columns:
         raise BallbotInputError(f"{where}: empty log (no columns): a log needs "
@@ -346,7 +349,7 @@ def _checked_columns(where: str, columns: list[tuple[str, str, Any]],
         by_name[name] = (str(unit), a)
     n = _wheel_count(by_name)
     if n == 0:
-        raise BallbotInputError(f"{where}: column 'enc_1' is missing (header): a log needs "
+        raise BallbotInputError(f"{where}: column 'enc_1' is missing ({header}): a log needs "
                                 "one encoder column per motor, enc_1 .. enc_n [rad]")
     required = log_columns(n)
     for flag in ("voltages", "truth"):  # optional groups: all of a group's columns or none
@@ -363,16 +366,16 @@ def _checked_columns(where: str, columns: list[tuple[str, str, Any]],
                 what = f"one voltage per motor (v_1 .. v_{n}) or none"
             else:
                 what = "the columns of docs/log-file.md"
-            raise BallbotInputError(f"{where}: column '{name}' is missing (header): a log "
-                                    f"needs {what}")
+            raise BallbotInputError(f"{where}: column '{name}' is missing ({header}): a "
+                                    f"log needs {what}")
         got = by_name[name][0]
         if got != unit:
-            raise BallbotInputError(f"{where}: column '{name}' (header) has unit "
+            raise BallbotInputError(f"{where}: column '{name}' ({header}) has unit "
                                     f"[{show_value(got, 30)[1:-1]}]: [{unit}] is required "
                                     "(SI units, docs/log-file.md)")
     extra_tau = f"tau_{n + 1}"
     if extra_tau in by_name:
-        raise BallbotInputError(f"{where}: column '{extra_tau}' (header) has no encoder "
+        raise BallbotInputError(f"{where}: column '{extra_tau}' ({header}) has no encoder "
                                 f"enc_{n + 1}: one torque per encoder is required")
     n_rows = by_name["t"][1].shape[0]
     if n_rows == 0:
@@ -388,7 +391,7 @@ def _checked_columns(where: str, columns: list[tuple[str, str, Any]],
         if bad.size and bad[0] < bad_row:
             bad_row, bad_name = int(bad[0]), name
     if bad_name:
-        value = by_name[bad_name][1][bad_row]
+        value = float(by_name[bad_name][1][bad_row])
         raise BallbotInputError(f"{where}: column '{bad_name}', {label(bad_row)}: value "
                                 f"{value!r}: a finite number is required")
     t = by_name["t"][1]
@@ -396,8 +399,8 @@ def _checked_columns(where: str, columns: list[tuple[str, str, Any]],
         steps = np.flatnonzero(np.diff(t) <= 0.0)
         if steps.size:
             k = int(steps[0]) + 1
-            raise BallbotInputError(f"{where}: column 't', {label(k)}: t = {t[k]!r} s is not "
-                                    f"after the row before ({t[k - 1]!r} s): time must "
+            raise BallbotInputError(f"{where}: column 't', {label(k)}: t = {float(t[k])!r} s is "
+                                    f"not after the row before ({float(t[k - 1])!r} s): time must "
                                     "increase from row to row")
     return by_name
 
@@ -466,7 +469,8 @@ def _read_csv(path: Path) -> RunLog:
         rows.append(row)
         lines.append(number)
     if header is None:
-        raise BallbotInputError(f"{where}: empty log (no header row): a log needs "
+        raise BallbotInputError(f"{where}: column '{TIME[0]}' is missing (no header row, "
+                                "line 1): the file holds no log; a log needs "
                                 f"'{TIME[0]} [{TIME[1]}]', the raw readings and the torques "
                                 "(docs/log-file.md)")
     names_units = []
@@ -497,7 +501,8 @@ def _read_csv(path: Path) -> RunLog:
     meta = _parse_meta_comment(comments, where)
     cols = [(n, u, data[:, j]) for j, (n, u) in enumerate(names_units)]
     return RunLog.from_columns(cols, meta=meta, name=str(path),
-                               row_label=lambda k: f"row {k + 1} (line {lines[k]})")
+                               row_label=lambda k: f"row {k + 1} (line {lines[k]})",
+                               header=f"header row, line {header_line}")
 
 
 # --------------------------------------------------------------------------- Parquet
@@ -599,12 +604,13 @@ def _read_mat(path: Path) -> RunLog:
     variables = [k for k in data if not k.startswith("__") and k not in _MAT_RESERVED]
     names = mat_strings(data["names"]) if "names" in data else variables
     if "units" not in data:
-        raise BallbotInputError(f"{where}: no 'units' cell (header): a .mat log needs one unit "
-                                "per column variable, in the order of 'names'")
+        raise BallbotInputError(f"{where}: no 'units' cell (header row): a .mat log needs one "
+                                "unit per column variable, in the order of 'names'")
     units = mat_strings(data["units"])
     if len(units) != len(names):
-        raise BallbotInputError(f"{where}: the 'units' cell (header) has {len(units)} entries "
-                                f"for {len(names)} columns: one unit per column is required")
+        raise BallbotInputError(f"{where}: the 'units' cell (header row) has {len(units)} "
+                                f"entries for {len(names)} columns: one unit per column is "
+                                "required")
     cols = []
     for name, unit in zip(names, units, strict=True):
         if name not in data:
@@ -680,7 +686,8 @@ def read_log(path: str | Path) -> RunLog:
     if not path.is_file():
         raise BallbotInputError(f"{short_path(path)}: no such log file")
     if path.stat().st_size == 0:
-        raise BallbotInputError(f"{short_path(path)}: empty file (no header): a log needs "
+        raise BallbotInputError(f"{short_path(path)}: column '{TIME[0]}' is missing (no header "
+                                "row, line 1): the file is empty; a log needs "
                                 f"'{TIME[0]} [{TIME[1]}]', the raw readings and the torques "
                                 "(docs/log-file.md)")
     return {"csv": _read_csv, "parquet": _read_parquet, "mat": _read_mat}[fmt](path)
