@@ -209,6 +209,8 @@ def write_robot_file(ident: Identification, out: str | Path, *, base: str | Path
             return new
         data = robot_to_dict(replace(robot, name=name, provenance={
             **old_notes, **{fld: notes[fld] for fld in fields}}))
+        if data.get("motor") is None:
+            data.pop("motor", None)  # a robot file has no motor: section rather than a null
         head = "".join(line + "\n" for line in text.splitlines() if line.startswith("# Made by"))
         return (head + "# The base robot's file could not be edited in place: written out in "
                 "full (its comments are lost).\n"
