@@ -123,6 +123,9 @@ def test_the_fitted_model_explains_the_log_within_its_noise(planar_log, planar_f
     held = identify([log], nominal(), [], options=IdentifyOptions(reweight=False))
     assert held.report["parameters"] == []
     assert mean_square(planar_fit.report) < 1.1 and mean_square(held.report) > 1.5
+    # the report says so where the log states its noise: the nominal robot misfits
+    assert any("encoders residuals are" in w for w in held.report["warnings"])
+    assert not any("residuals are" in w for w in planar_fit.report["warnings"])
 
 
 def test_report_correlations_and_text(planar_fit):

@@ -112,9 +112,11 @@ def group_slices(n: int) -> dict[str, slice]:
     return {"gyro": slice(0, 3), "accelerometer": slice(3, 6), "encoders": slice(6, 6 + n)}
 
 
-def _sensor_sigma(log: Any, imu: Any, dt: float) -> dict[str, float]:
-    """Per-sample noise of a log's sensors: the log's own (a simulated log says), else the
-    robot file's, else :data:`_DEFAULT_SIGMA`; the first pass's weights."""
+def _sensor_sigma(log: Any, imu: Any, counts: int, dt: float) -> tuple[dict[str, float],
+                                                                     set[str]]:
+    """Per-sample noise of a log's sensors, the first pass's weights: the log's own (a
+    simulated log says), else the robot file's, else :data:`_DEFAULT_SIGMA`; and the sensors
+    whose noise was stated (not a default)."""
     details = (log.meta.details or {}).get("imu") or {}
 
     def density(section: str, key: str, fallback: float) -> float:
@@ -123,16 +125,13 @@ def _sensor_sigma(log: Any, imu: Any, dt: float) -> dict[str, float]:
         except (KeyError, TypeError, ValueError):
             return fallback
 
-    g = density("gyro", "noise_density_rad_per_s_per_sqrt_hz", imu.gyro.noise_density)
-    a = density("accelerometer", "noise_density_m_per_s2_per_sqrt_hz",
-                imu.accelerometer.noise_density)
-    counts = details.get("encoder_counts_per_rev") if isinstance(details, dict) else None
-    out = {"gyro": g / math.sqrt(dt) if g > 0 else _DEFAULT_SIGMA["gyro"],
-           "accelerometer": a / math.sqrt(dt) if a > 0 else _DEFAULT_SIGMA["accelerometer"]}
-    counts = counts if isinstance(counts, int) and counts > 0 else None
-    out["encoders"] = (2.0 * math.pi / counts / math.sqrt(12.0) if counts
-                       else _DEFAULT_SIGMA["encoders"])
-    return out
+    stated = {"gyro": density("gyro", "noise_density_rad_per_s_per_sqrt_hz",
+                              imu.gyro.noise_density) / math.sqrt(dt),
+              "accelerometer": density("accelerometer", "noise_density_m_per_s2_per_sqrt_hz",
+                                       imu.accelerometer.noise_density) / math.sqrt(dt),
+              "encoders": 2.0 * math.pi / counts / math.sqrt(12.0) if counts > 0 else 0.0}
+    known = {g for g, v in stated.items() if v > 0.0}
+    return {g: stated[g] if g in known else _DEFAULT_SIGMA[g] for g in stated}, known
 
 
 @dataclass
@@ -144,6 +143,7 @@ class _LogData:
     windows: list[tuple[int, int]]
     sigma: dict[str, float]
     sigma_prior: dict[str, float]
+    stated: set[str]
     x_start: np.ndarray      # (n_windows, 10)
     w_start: np.ndarray      # (n_windows, n)
     substeps: np.ndarray     # (N - 1,) RK4 steps per row interval
@@ -498,14 +498,16 @@ def _prepare(log: Any, robot: RobotParams, imu: Any, model: str,
                                 "rows are too few to fit (a window needs 2 rows after the "
                                 "first)")
     dt = float(np.median(np.diff(log.time)))
-    sigma = _sensor_sigma(log, imu, dt)
+    counts = ((log.meta.details or {}).get("imu") or {}).get("encoder_counts_per_rev")
+    if not (isinstance(counts, int) and counts > 0):
+        counts = robot.sensors.encoder_counts_per_rev
+    sigma, stated = _sensor_sigma(log, imu, counts, dt)
     states = _start_states(log, robot, imu, model, options.initial_states)
     starts = [a for a, _ in windows]
-    counts = ((log.meta.details or {}).get("imu") or {}).get("encoder_counts_per_rev") \
-        or robot.sensors.encoder_counts_per_rev
-    half_count = math.pi / counts if isinstance(counts, int) and counts > 0 else 0.0
+    half_count = math.pi / counts if counts > 0 else 0.0  # floor's mean error, half a count
     substeps = np.maximum(1, np.ceil(np.diff(log.time) / options.max_step - 1e-9)).astype(int)
-    return _LogData(name=log.name, log=log, windows=windows, sigma=sigma, sigma_prior=dict(sigma),
+    return _LogData(name=log.name, log=log, windows=windows, sigma=sigma,
+                    sigma_prior=dict(sigma), stated=stated,
                     x_start=states[starts].copy(),
                     w_start=log.readings[starts, 6:] + half_count, substeps=substeps)
 
@@ -591,6 +593,8 @@ def identify(logs: Sequence[Any], robot: Any, free: str | Sequence[str] | list[F
 
 _CORRELATED = 0.95
 _POORLY = 0.5
+MISFIT = 1.3
+"""Residual RMS over the stated noise above which the report warns of a misfit."""
 
 
 def _summarise(problem: _Problem, sol: Any, jac: np.ndarray, r: np.ndarray, passes: int,
@@ -665,6 +669,14 @@ def _summarise(problem: _Problem, sol: Any, jac: np.ndarray, r: np.ndarray, pass
                 for j, s_ in enumerate(problem.states)}
         log_rows.append(entry)
         _imu_mismatch(log, problem.imu.imu, warnings)
+        for g in sorted(d.stated):
+            ratio = rms[i][g] / d.sigma_prior[g]
+            if ratio > MISFIT:
+                warnings.append(
+                    f"{short_path(log.name)}: the {g} residuals are {ratio:.2g} times the "
+                    "noise the log or robot file states: the model misses something (an "
+                    "effect not free, a wrong fixed value, a disturbance) or the fit ended in "
+                    "a wrong minimum (shorter --window)")
     report = {
         "robot": problem.robot.name,
         "model": model,
