@@ -194,6 +194,27 @@ def test_robot_file_from_a_base_that_cannot_be_edited_in_place(planar_fit, tmp_p
     assert "written out in full" in out.read_text(encoding="utf-8")
 
 
+def test_several_logs_are_fitted_together(planar_log):
+    # the same 3 s run logged with two noise seeds, cut to 1.5 s each: one fit, each log with
+    # its own sensor biases and windows; mass and com height within 3 %, every interval
+    # covering (the frictions free too: left at zero they would bias the rest, +8 % mass)
+    sc, result, _ = planar_log
+    imu = ImuModel(imu=IMU, encoder_counts_per_rev=COUNTS)
+    logs = []
+    for seed in (11, 12):
+        log = log_from_result(result, sc.robot, imu=imu, seed=seed)
+        keep = log.time <= 1.5
+        logs.append(replace(log, time=log.time[keep], readings=log.readings[keep],
+                            torques=log.torques[keep], truth=log.truth[keep],
+                            name=f"seed-{seed}"))
+    ident = identify(logs, nominal(), ",".join(FREE))
+    assert [e["file"] for e in ident.report["logs"]] == ["seed-11", "seed-12"]
+    assert all(len(e["gyro_bias_rad_per_s"]) == 3 for e in ident.report["logs"])
+    check_recovery(ident, rel={"body.mass": 0.03, "body.com_height": 0.03,
+                               "friction.ball_ground_viscous": 1.0,
+                               "friction.ball_body_viscous": 1.0})
+
+
 # --------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize(("free", "needle"), [
     ("body.masss", "did you mean 'body.mass'"),
@@ -267,6 +288,32 @@ def test_joystick_run_recovers_mass_com_and_viscous_friction_3d():
     assert diff["fitted"][0] < 1.0 and diff["fitted"][1] < 1.0
     assert diff["nominal"][0] > 1.0 and diff["nominal"][1] > 1.0
     assert diff["fitted"][2] < diff["nominal"][2] / 5
+
+
+@pytest.mark.slow
+def test_voltage_log_recovers_the_motor_torque_constant():
+    """The joystick run with its motor drivers (L = 0 law), the truth's torque constant 10 %
+    above the nominal 0.1 N m/A: fitted to the logged voltages, the torque constant within 2 %
+    and the body within 2 % (measured -0.61 %, mass -0.89 %, com -0.39 %), every interval
+    covering; the torque constant correlates with the mass (measured +0.987), the report
+    says so."""
+    sc = load_scenario("pham-exp-joystick")
+    base = replace(nominal(), motor=sc.actuators.motor)
+    truth = with_values(base, {**TRUTH, "motor.torque_constant": 0.11})
+    sc = replace(sc, robot=truth, duration=8.0, actuators=replace(sc.actuators,
+                                                                  motor=truth.motor))
+    result = run_scenario(sc, design_robot=base)
+    log = log_from_result(result, truth, imu=ImuModel(imu=IMU, encoder_counts_per_rev=COUNTS),
+                          seed=3)
+    assert log.voltages is not None
+    ident = identify([log], base, ",".join(FREE) + ",motor.torque_constant")
+    assert ident.report["inputs"] == "voltage"
+    for p in ident.report["parameters"]:
+        true = get_value(truth, p["path"])
+        tol = 0.1 if p["path"].startswith("friction") else 0.02
+        assert abs(p["value"] - true) <= tol * true and p["ci95"][0] <= true <= p["ci95"][1]
+    assert any("body.mass and motor.torque_constant are correlated" in w
+               for w in ident.report["warnings"])
 
 
 @pytest.mark.slow
