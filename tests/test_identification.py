@@ -144,9 +144,15 @@ def test_report_correlations_and_text(planar_fit):
     json.dumps(report)  # JSON types throughout
 
 
+def cut(log, duration: float):
+    """The first ``duration`` seconds of a log."""
+    keep = log.time <= duration
+    return replace(log, time=log.time[keep], readings=log.readings[keep],
+                   torques=log.torques[keep], truth=log.truth[keep])
+
+
 def test_identify_command_writes_robot_file_plot_and_json(planar_log, tmp_path, capsys):
-    _, _, log = planar_log
-    log_path = write_log(log, tmp_path / "run.csv")
+    log_path = write_log(cut(planar_log[2], 1.5), tmp_path / "run.csv")
     base = tmp_path / "base.yaml"
     from ballbot.newfiles import write_new_file
 
@@ -154,12 +160,11 @@ def test_identify_command_writes_robot_file_plot_and_json(planar_log, tmp_path, 
     write_new_file("robot", "pham-with-imu", "pham-ball-segway", base, edit=lambda t: t + (
         "imu:\n  position: [0, 0, 0.4]\n"))
     out, plot = tmp_path / "identified.yaml", tmp_path / "fit.png"
-    code = main(["identify", str(log_path), "--robot", str(base), "--free",
-                 "body.mass,body.com_height", "--out", str(out), "--plot", str(plot),
-                 "--format", "json"])
+    code = main(["identify", str(log_path), "--robot", str(base), "--free", ",".join(FREE),
+                 "--out", str(out), "--plot", str(plot), "--format", "json"])
     assert code == 0
     report = json.loads(capsys.readouterr().out)
-    assert [p["path"] for p in report["parameters"]] == ["body.mass", "body.com_height"]
+    assert [p["path"] for p in report["parameters"]] == list(FREE)
     assert report["robot_file"] == str(out) and report["plots"] == [str(plot)]
     assert plot.stat().st_size > 10_000
     robot = load_robot(out)
@@ -203,16 +208,28 @@ def test_several_logs_are_fitted_together(planar_log):
     logs = []
     for seed in (11, 12):
         log = log_from_result(result, sc.robot, imu=imu, seed=seed)
-        keep = log.time <= 1.5
-        logs.append(replace(log, time=log.time[keep], readings=log.readings[keep],
-                            torques=log.torques[keep], truth=log.truth[keep],
-                            name=f"seed-{seed}"))
+        logs.append(replace(cut(log, 1.5), name=f"seed-{seed}"))
     ident = identify(logs, nominal(), ",".join(FREE))
     assert [e["file"] for e in ident.report["logs"]] == ["seed-11", "seed-12"]
     assert all(len(e["gyro_bias_rad_per_s"]) == 3 for e in ident.report["logs"])
     check_recovery(ident, rel={"body.mass": 0.03, "body.com_height": 0.03,
                                "friction.ball_ground_viscous": 1.0,
                                "friction.ball_body_viscous": 1.0})
+
+
+def test_a_sparse_jacobian_gives_the_dense_fit(planar_log, monkeypatch):
+    # a long log keeps its Jacobian sparse (LSMR steps): the same fit as the dense one, here
+    # on 1.5 s forced sparse (values within 0.05 standard deviations, the same intervals;
+    # measured 0.004), in about as many steps (measured 8 against 7)
+    import ballbot.identification.fit as fit
+
+    short = cut(planar_log[2], 1.5)
+    dense = identify([short], nominal(), ",".join(FREE))
+    monkeypatch.setattr(fit, "DENSE_LIMIT", 0)
+    sparse = identify([short], nominal(), ",".join(FREE))
+    assert sparse.report["fit"]["evaluations"] <= 2 * dense.report["fit"]["evaluations"]
+    assert np.all(np.abs(sparse.values - dense.values) < 0.05 * dense.std)
+    assert np.allclose(sparse.std, dense.std, rtol=1e-3)
 
 
 # --------------------------------------------------------------------------- bad input

@@ -49,6 +49,9 @@ MODELS = ("3d", "planar")
 REWEIGHT_CHANGE = 0.25
 """Relative change of a sensor's noise estimate that makes :func:`identify` fit again."""
 
+DENSE_LIMIT = 20_000_000
+"""Most entries of a dense Jacobian (160 MB); beyond, it is sparse and the steps are LSMR's."""
+
 
 # --------------------------------------------------------------------------- options
 @dataclass(frozen=True)
@@ -360,11 +363,29 @@ class _Problem:
             return np.full(self.n_residuals, 1e6)
         return np.concatenate([r for log_parts in parts for r in log_parts])
 
-    def jacobian(self, u: np.ndarray) -> np.ndarray:
+    @property
+    def sparse(self) -> bool:
+        """Whether the Jacobian is kept sparse (a long log: dense it would pass
+        :data:`DENSE_LIMIT` entries); least_squares then takes its steps by LSMR."""
+        return self.n_residuals * self.n_unknowns > DENSE_LIMIT
+
+    def jacobian(self, u: np.ndarray) -> Any:
         """d residuals / d unknowns: finite differences for the parameters and the window
-        states (a window's states move its rows only), exact for biases and encoder offsets."""
+        states (a window's states move its rows only), exact for biases and encoder offsets.
+        A dense array, or a CSR matrix where :attr:`sparse`."""
+        rows_, cols_, vals_ = [], [], []
+        dense = None if self.sparse else np.zeros((self.n_residuals, self.n_unknowns))
+
+        def put(row0: int, cols: np.ndarray, block: np.ndarray) -> None:
+            if dense is not None:
+                dense[row0:row0 + block.shape[0], cols] = block
+                return
+            r, c = np.nonzero(block)
+            rows_.append(row0 + r)
+            cols_.append(cols[c])
+            vals_.append(block[r, c])
+
         model, parts = self._evaluate(u)
-        jac = np.zeros((self.n_residuals, self.n_unknowns))
         r0 = np.concatenate([r for log_parts in parts for r in log_parts])
         for j in range(self.n_p):
             h = _FD_STEP * max(1.0, abs(u[j]))
@@ -372,28 +393,38 @@ class _Problem:
             up[j] += h
             pert = self._plant(up[:self.n_p])
             r = np.concatenate([x for log_parts in self._all(pert, up) for x in log_parts])
-            jac[:, j] = (r - r0) / h
+            put(0, np.array([j]), ((r - r0) / h)[:, None])
+        k_s = len(self.states)
         for i, d in enumerate(self.data):
             n = d.log.n_wheels
             width = 6 + n
             wts = d.weights
             for w, (a, b) in enumerate(d.windows):
                 row, col = self.row_at[i][w], self.window_at[i][w]
-                rows = slice(row, row + (b - a) * width)
                 base = parts[i][w]
-                for k in range(len(self.states)):
+                block = np.zeros(((b - a) * width, k_s + n))
+                for k in range(k_s):
                     h = _FD_STEP * max(1.0, abs(u[col + k]))
                     up = u.copy()
                     up[col + k] += h
-                    jac[rows, col + k] = (self._window_residual(model, i, w, up) - base) / h
-                block = jac[rows].reshape(b - a, width, self.n_unknowns)
+                    block[:, k] = (self._window_residual(model, i, w, up) - base) / h
+                view = block.reshape(b - a, width, k_s + n)
                 for e in range(n):  # the encoder's angle at the window's start
-                    block[:, 6 + e, col + len(self.states) + e] = -wts[6 + e]
+                    view[:, 6 + e, k_s + e] = -wts[6 + e]
+                put(row, np.arange(col, col + k_s + n), block)
                 if self.n_bias:
-                    s = self.bias_at[i]
+                    bias = np.zeros((b - a, width, 6))
                     for e in range(6):
-                        block[:, e, s + e] = -wts[e]
-        return jac
+                        bias[:, e, e] = -wts[e]
+                    put(row, np.arange(self.bias_at[i], self.bias_at[i] + 6),
+                        bias.reshape(-1, 6))
+        if dense is not None:
+            return dense
+        from scipy.sparse import csr_matrix
+
+        return csr_matrix((np.concatenate(vals_), (np.concatenate(rows_),
+                                                   np.concatenate(cols_))),
+                          shape=(self.n_residuals, self.n_unknowns))
 
     def row_weights(self) -> np.ndarray:
         """The weight of every residual (1 / its sensor's noise), in residual order."""
@@ -517,9 +548,13 @@ def _solve(problem: _Problem, u0: np.ndarray, options: IdentifyOptions) -> Any:
 
     lo, hi = problem.bounds()
     u0 = np.clip(u0, lo, hi)
+    # LSMR's steps need tight tolerances: with its defaults the fit takes 5-8 times the steps
+    sparse = {"tr_solver": "lsmr", "tr_options": {"atol": 1e-14, "btol": 1e-14,
+                                                  "maxiter": 10 * problem.n_unknowns}}
     return least_squares(problem.residuals, u0, jac=problem.jacobian, bounds=(lo, hi),
                          method="trf", x_scale="jac", max_nfev=options.max_nfev,
-                         ftol=1e-10, xtol=1e-10, gtol=1e-10)
+                         ftol=1e-10, xtol=1e-10, gtol=1e-10,
+                         **(sparse if problem.sparse else {"tr_solver": "exact"}))
 
 
 def _residual_rms(problem: _Problem, u: np.ndarray) -> list[dict[str, float]]:
@@ -586,9 +621,14 @@ def identify(logs: Sequence[Any], robot: Any, free: str | Sequence[str] | list[F
             jac, res = sol.jac, sol.fun
         else:  # the new weights would move the solution by a fraction of its intervals
             factor = problem.row_weights() / before
-            jac, res = jac * factor[:, None], res * factor
-    return _summarise(problem, sol, np.asarray(jac), np.asarray(res), passes, logs, model,
-                      voltages)
+            if problem.sparse:
+                from scipy.sparse import diags
+
+                jac = diags(factor) @ jac
+            else:
+                jac = jac * factor[:, None]
+            res = res * factor
+    return _summarise(problem, sol, jac, np.asarray(res), passes, logs, model, voltages)
 
 
 _CORRELATED = 0.95
@@ -597,13 +637,15 @@ MISFIT = 1.3
 """Residual RMS over the stated noise above which the report warns of a misfit."""
 
 
-def _summarise(problem: _Problem, sol: Any, jac: np.ndarray, r: np.ndarray, passes: int,
+def _summarise(problem: _Problem, sol: Any, jac: Any, r: np.ndarray, passes: int,
                logs: list[Any], model: str, voltages: bool) -> Identification:
     u = sol.x
     m, n_u = jac.shape
     dof = max(m - n_u, 1)
     s2 = float(r @ r) / dof
     jtj = jac.T @ jac
+    if not isinstance(jtj, np.ndarray):
+        jtj = jtj.toarray()
     from scipy.linalg import pinvh
 
     cov = s2 * pinvh(jtj)
@@ -620,6 +662,9 @@ def _summarise(problem: _Problem, sol: Any, jac: np.ndarray, r: np.ndarray, pass
     lo, hi = problem.bounds()
 
     warnings: list[str] = []
+    if sol.status <= 0:
+        warnings.append(f"the fit stopped after {sol.nfev} evaluations without converging "
+                        f"({sol.message}): its values and intervals are not a minimum's")
     params = []
     for i, f in enumerate(problem.free):
         at_bound = bool(np.isclose(u[i], lo[i], atol=1e-9) or np.isclose(u[i], hi[i],
