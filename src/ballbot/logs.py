@@ -148,11 +148,13 @@ class LogMeta:
     details: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON types, keyed as in the files (periods with ``_s``)."""
+        """JSON types, keyed as in the files (periods with ``_s``; nan and inf as None)."""
+        from ballbot.resultfiles import _jsonable
+
         return {"format_version": FORMAT_VERSION, "robot": self.robot, "model": self.model,
                 "sample_time_s": self.sample_time,
                 "control_sample_time_s": self.control_sample_time, "source": self.source,
-                "details": self.details}
+                "details": _jsonable(self.details)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str) -> LogMeta:
@@ -415,11 +417,13 @@ def _meta_lines(meta: LogMeta) -> list[str]:
 
 
 def _csv_text(log: RunLog) -> str:
+    from ballbot.resultfiles import header_label
+
     buf = io.StringIO()
     buf.write("\n".join(_meta_lines(log.meta)) + "\n")
     cols = log.columns()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow([f"{n} [{u or '-'}]" for n, u, _ in cols])
+    writer.writerow([header_label(n, u) for n, u, _ in cols])
     data = np.column_stack([v for _, _, v in cols])
     writer.writerows(data.tolist())  # Python floats: str() is the shortest exact repr
     return buf.getvalue()
@@ -584,7 +588,7 @@ def _mat_bytes(log: RunLog) -> bytes:
         "sample_time_s": math.nan if m.sample_time is None else m.sample_time,
         "control_sample_time_s": (math.nan if m.control_sample_time is None
                                   else m.control_sample_time),
-        "details_json": json.dumps(m.details, allow_nan=False),
+        "details_json": json.dumps(m.to_dict()["details"], allow_nan=False),
     }
     buf = io.BytesIO()
     savemat(buf, data, do_compression=True, oned_as="column")
