@@ -106,12 +106,14 @@ class IdentifyOptions:
 
 # --------------------------------------------------------------------------- the data
 SENSOR_GROUPS = ("gyro", "accelerometer", "encoders")
-_SIGMA_FLOOR = {"gyro": 1e-12, "accelerometer": 1e-12, "encoders": 1e-12}
+"""The sensors whose residuals share a noise (a weight) per log."""
+_SIGMA_FLOOR = 1e-12  # a noise-free log's residuals are round-off, not zero
 _DEFAULT_SIGMA = {"gyro": 1e-3, "accelerometer": 1e-2, "encoders": 1e-3}
 """Noise [rad/s, m/s^2, rad] of the first pass where neither the log nor the robot says."""
 
 
 def group_slices(n: int) -> dict[str, slice]:
+    """The columns of each of :data:`SENSOR_GROUPS` in a raw reading of ``n`` encoders."""
     return {"gyro": slice(0, 3), "accelerometer": slice(3, 6), "encoders": slice(6, 6 + n)}
 
 
@@ -153,10 +155,11 @@ class _LogData:
 
     @property
     def weights(self) -> np.ndarray:
+        """1 / noise of each entry of a raw reading."""
         n = self.log.n_wheels
         w = np.empty(6 + n)
         for group, sl in group_slices(n).items():
-            w[sl] = 1.0 / max(self.sigma[group], _SIGMA_FLOOR[group])
+            w[sl] = 1.0 / max(self.sigma[group], _SIGMA_FLOOR)
         return w
 
 
@@ -611,7 +614,7 @@ def identify(logs: Sequence[Any], robot: Any, free: str | Sequence[str] | list[F
         # the residuals' mean square is short of the noise's by the fitted unknowns' share
         dof = math.sqrt(problem.n_residuals / max(problem.n_residuals - problem.n_unknowns, 1))
         for d, rms in zip(data, _residual_rms(problem, sol.x), strict=True):
-            new = {g: max(v * dof, _SIGMA_FLOOR[g]) for g, v in rms.items()}
+            new = {g: max(v * dof, _SIGMA_FLOOR) for g, v in rms.items()}
             changed = changed or any(abs(math.log(new[g] / d.sigma[g])) > math.log(
                 1.0 + REWEIGHT_CHANGE) for g in new)
             d.sigma = new
