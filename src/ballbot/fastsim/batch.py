@@ -44,7 +44,6 @@ from ballbot.fastsim.compiled import (
     load_kernel,
     require_numba,
     rk4_substeps_for,
-    time_grid,
 )
 from ballbot.fastsim.linear_controller import (
     N_R,
@@ -56,6 +55,8 @@ from ballbot.fastsim.lotfiani import FIELDS as LOTFIANI_FIELDS
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
 from ballbot.models.states import N_X, STATE_NAMES
+from ballbot.simulation.disturbances import breakpoints
+from ballbot.simulation.grid import time_grid
 
 INTEGRATORS = ("rk4", "rk45")
 """Integrators of the compiled loop."""
@@ -602,16 +603,16 @@ def simulate_batch(
     n_int_total = 0
     n_seg_total = 0
     for members in groups.values():
-        grid = time_grid(dt, t_final, dists[members[0]], substeps)
-        n_int = grid["it0"].shape[0]
+        grid = time_grid(dt, t_final, breakpoints(dists[members[0]]), substeps)
+        n_int = grid.n_intervals
         for k in ("it0", "it1", "st0", "st1", "sn"):
-            grid_parts[k].append(grid[k])
-        grid_parts["iseg0"].append(grid["iseg0"] + n_seg_total)
-        grid_parts["iseg1"].append(grid["iseg1"] + n_seg_total)
-        refs_parts.append(_reference_samples(reference, grid["it0"]))
+            grid_parts[k].append(getattr(grid, k))
+        grid_parts["iseg0"].append(grid.iseg0 + n_seg_total)
+        grid_parts["iseg1"].append(grid.iseg1 + n_seg_total)
+        refs_parts.append(_reference_samples(reference, grid.it0))
         group_range.append((n_int_total, n_int_total + n_int))
         n_int_total += n_int
-        n_seg_total += grid["st0"].shape[0]
+        n_seg_total += grid.st0.shape[0]
     gridc = {k: np.ascontiguousarray(np.concatenate(v)) for k, v in grid_parts.items()}
     refs = np.ascontiguousarray(np.concatenate(refs_parts))
     n_rec_rows = max(b - a for a, b in group_range) + 1

@@ -63,6 +63,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ballbot.errors import BallbotInputError
+from ballbot.simulation.grid import STATUSES, ceil_count
 
 if TYPE_CHECKING:
     from ballbot.models.threed import ModelOptions
@@ -74,8 +75,8 @@ LANES = 16
 GENERATOR_VERSION = 2
 """Bump when the printed kernel changes for the same inputs."""
 
-STATUS_NAMES: tuple[str, ...] = ("ok", "fell", "diverged", "failed")
-"""Status codes of the compiled loop, in order (those of ``SimResult.status``)."""
+STATUS_NAMES: tuple[str, ...] = STATUSES
+"""Status codes of the compiled loop, in order: :data:`ballbot.simulation.grid.STATUSES`."""
 
 INSTALL_HINT = ("the compiled fast path needs numba: pip install 'ballbot[fast]' "
                 "(or: pip install numba)")
@@ -510,60 +511,6 @@ def kernel_compiled(options: ModelOptions, integrator: str, lanes: int = LANES,
 
 
 # --------------------------------------------------------------------------- preparation
-def time_grid(dt: float, t_final: float, disturbances: Sequence[Any],
-              rk4_substeps: int) -> dict[str, np.ndarray]:
-    """Control intervals and their integration segments, as :func:`simulate` builds them.
-
-    Intervals ``[k dt, (k + 1) dt]`` (the last ends at ``t_final``), each cut at the
-    disturbances' start and end times; a segment of length ``s`` gets
-    ``max(1, ceil(rk4_substeps * s / dt - 1e-9))`` RK4 steps.
-
-    Returns
-    -------
-    dict
-        ``it0``, ``it1`` (interval bounds), ``iseg0``, ``iseg1`` (segment index ranges),
-        ``st0``, ``st1``, ``sn`` (segment bounds and RK4 steps).
-    """
-    from ballbot.simulation.disturbances import breakpoints
-
-    bps = breakpoints(disturbances)
-    n_int = max(1, math.ceil(t_final / dt - 1e-9))
-    # t_k = k * dt (a product per interval, as simulate: the grid does not drift)
-    it0 = np.arange(n_int, dtype=np.float64) * dt
-    it1 = np.append(it0[1:], t_final)
-    if not bps:  # one segment per interval (elementwise the same IEEE operations as simulate)
-        sn = np.maximum(1, np.ceil(rk4_substeps * (it1 - it0) / dt - 1e-9)).astype(np.int64)
-        idx = np.arange(n_int, dtype=np.int64)
-        return {"it0": it0, "it1": it1, "iseg0": idx, "iseg1": idx + 1, "st0": it0.copy(),
-                "st1": it1.copy(), "sn": sn}
-    iseg0, iseg1, st0, st1, sn_l = [], [], [], [], []
-    for k in range(n_int):
-        t_k, t_next = float(it0[k]), float(it1[k])
-        iseg0.append(len(st0))
-        for s0, s1 in _split(t_k, t_next, bps):
-            st0.append(s0)
-            st1.append(s1)
-            sn_l.append(max(1, math.ceil(rk4_substeps * (s1 - s0) / dt - 1e-9)))
-        iseg1.append(len(st0))
-    f, i = np.float64, np.int64
-    return {"it0": it0, "it1": it1, "iseg0": np.array(iseg0, i), "iseg1": np.array(iseg1, i),
-            "st0": np.array(st0, f), "st1": np.array(st1, f), "sn": np.array(sn_l, i)}
-
-
-_MERGE_REL = 1e-12  # as ballbot.simulation.simulate
-
-
-def _split(t0: float, t1: float, bps: Sequence[float]) -> list[tuple[float, float]]:
-    """[t0, t1] cut at the breakpoints strictly inside it (simulate._split, same rule)."""
-    cuts = [t0]
-    for b in bps:
-        tol = _MERGE_REL * max(1.0, abs(b))
-        if t0 + tol < b < t1 - tol and b - cuts[-1] > tol:
-            cuts.append(b)
-    cuts.append(t1)
-    return list(zip(cuts[:-1], cuts[1:], strict=True))
-
-
 def check_plant(plant: Any) -> None:
     """Raise :class:`BallbotInputError` unless ``plant`` is a 3D model the kernel can run."""
     from ballbot.models.threed import Ballbot3D
@@ -585,7 +532,7 @@ def rk4_substeps_for(dt: float, step: float | None, rk4_substeps: int | None) ->
     step = 1e-3 if step is None else float(step)
     if not (math.isfinite(step) and step > 0.0):
         raise BallbotInputError(f"step must be finite and > 0 [s], got {step!r}")
-    return max(1, math.ceil(dt / step - 1e-9))
+    return ceil_count(dt / step)
 
 
 def simulate_fast(

@@ -7,7 +7,9 @@ grid does not drift). At each sample it receives the true state (or, with ``sens
 sensor model's estimate) and the reference sampled at ``t_k``, and returns actuator torques.
 These are clipped to ``+-torque_limit`` (actuator saturation) and held constant until
 ``t_{k+1}`` (zero-order hold). The last interval ends at ``t_final`` and may be shorter than
-``dt``; the controller is not called at ``t_final``.
+``dt``; the controller is not called at ``t_final``. The grid (intervals, their cuts at the
+disturbances, the RK4 steps per segment) is :mod:`ballbot.simulation.grid`'s, which the compiled
+loop (:mod:`ballbot.fastsim`) uses too.
 
 Real-robot effects (all optional; without them the run is exactly the ideal one)
 ---------------------------------------------------------------------------------
@@ -78,6 +80,7 @@ from ballbot.models.base import Plant
 from ballbot.models.states import IX, STATE
 from ballbot.sensors import SensorModel, SensorSuite, make_rng, wheel_speed_function
 from ballbot.simulation.disturbances import Disturbance, breakpoints, describe
+from ballbot.simulation.grid import time_grid
 from ballbot.simulation.references import Hold, Reference
 from ballbot.simulation.result import (
     COMMAND_SUFFIX,
@@ -90,9 +93,6 @@ INTEGRATORS: tuple[str, ...] = ("rk45", "dop853", "lsoda", "rk4")
 """Accepted values of ``integrator``."""
 
 _SOLVERS: dict[str, type[OdeSolver]] = {"rk45": RK45, "dop853": DOP853, "lsoda": LSODA}
-
-# Breakpoints closer than this to an interval end (relative to max(1, |t|)) are merged with it.
-_MERGE_REL = 1e-12
 
 
 class _NonFiniteDerivative(ArithmeticError):
@@ -226,7 +226,10 @@ def simulate(
     cos_fall = _cos_fall(fall_tilt)
     reference = Hold() if reference is None else reference
     disturbances = tuple(disturbances)
-    bps = breakpoints(disturbances)
+    # the control intervals and their segments: ballbot.simulation.grid, shared with the
+    # compiled loop
+    grid = time_grid(dt, t_final, breakpoints(disturbances),
+                     rk4_substeps if method == "rk4" else 1)
 
     i_phi, i_theta = IX["phi"], IX["theta"]
 
@@ -236,7 +239,7 @@ def simulate(
 
     rec = _Recorder()
     controller.reset()
-    n_intervals = max(1, math.ceil(t_final / dt - 1e-9))
+    n_intervals = grid.n_intervals
     u = np.zeros(n_u)
     u_cmd = np.zeros(n_u)
     stop: _Stop | None = None
@@ -255,8 +258,7 @@ def simulate(
         n_intervals = 0
 
     for k in range(n_intervals):
-        t_k = k * dt
-        t_next = t_final if k == n_intervals - 1 else (k + 1) * dt
+        t_k = float(grid.it0[k])
         ref = reference.sample(t_k)
         meas = x.copy() if hw is None else hw.measure(t_k, x)
         u_new = np.asarray(controller.step(t_k, meas, ref), dtype=float)
@@ -279,14 +281,12 @@ def simulate(
             u = hw.apply(u, u_cmd, x)
         rec.append(t_k, x[:n_x], u, u_cmd, ref, controller.signals())
 
-        segments = _split(t_k, t_next, bps)
-        for s0, s1 in segments:
+        for s0, s1, n_sub in grid.segments(k):
             mid = 0.5 * (s0 + s1)
             active = tuple(d for d in disturbances if d.active(mid))
             rhs = _make_rhs(plant, u, active) if hw is None else hw.rhs(active)
             with np.errstate(all="ignore"):
                 if method == "rk4":
-                    n_sub = max(1, math.ceil(rk4_substeps * (s1 - s0) / dt - 1e-9))
                     x, stop = _integrate_rk4(rhs, s0, s1, x, n_sub, fallen_margin)
                 else:
                     x, stop, h_hint = _integrate_ode(
@@ -636,17 +636,6 @@ def _diverged(
         f"state or its derivative became non-finite{where}{detail}; the data end at the last "
         f"finite state, t = {t_last:.9g} s",
     )
-
-
-def _split(t0: float, t1: float, bps: Sequence[float]) -> list[tuple[float, float]]:
-    """[t0, t1] cut at the breakpoints strictly inside it (near-coincident ones merged)."""
-    cuts = [t0]
-    for b in bps:
-        tol = _MERGE_REL * max(1.0, abs(b))
-        if t0 + tol < b < t1 - tol and b - cuts[-1] > tol:
-            cuts.append(b)
-    cuts.append(t1)
-    return list(zip(cuts[:-1], cuts[1:], strict=True))
 
 
 # --------------------------------------------------------------------------- helpers

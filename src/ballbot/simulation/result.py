@@ -18,14 +18,7 @@ from typing import Any
 import numpy as np
 
 from ballbot.models.states import STATE_NAMES, STATE_UNITS, state_index
-
-STATUSES: tuple[str, ...] = ("ok", "fell", "diverged", "failed")
-"""Possible values of :attr:`SimResult.status`:
-
-``"ok"``: reached ``t_final``; ``"fell"``: the tilt exceeded the fall limit; ``"diverged"``: the
-state (or its derivative) became non-finite; ``"failed"``: the integrator gave up or the
-controller returned non-finite torques.
-"""
+from ballbot.simulation.grid import STATUSES  # defined with the grid: shared by both loops
 
 REFERENCE_NAMES: tuple[str, ...] = ("x_ref", "y_ref", "vx_ref", "vy_ref", "psi_ref",
                                     "psi_rate_ref")
