@@ -205,10 +205,12 @@ def test_first_compile_is_announced_on_stderr(tmp_path, capsys, monkeypatch, rea
 
 def test_kernel_not_in_the_cache_is_not_ready(tmp_path, monkeypatch):
     pytest.importorskip("numba")
+    from ballbot.fastsim.batch import controller_law
     from ballbot.fastsim.compiled import kernel_compiled
 
     scenario, _ = load_scenario_with("pham-balance", sets=["model=3d"])
     plan = choose_backend(scenario).plan
     monkeypatch.setenv("BALLBOT_CACHE_DIR", str(tmp_path))  # an empty model cache
     # 3 lanes: a kernel no other test loads, so neither memory nor the empty cache holds it
-    assert kernel_compiled(plan.plant.options, "rk45", lanes=3) is False
+    law = controller_law(plan.controller)[0]
+    assert kernel_compiled(plan.plant.options, law, "rk45", lanes=3) is False

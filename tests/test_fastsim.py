@@ -70,30 +70,119 @@ def _random_inputs(rng):
     return y, ref
 
 
-def test_compiled_controller_update_equals_the_law(pham_plant, pham):
-    from ballbot.fastsim.compiled import load_kernel
-    from ballbot.fastsim.linear_controller import kernel_arrays
+def _lti_kernel(options, ctrl):
+    """The kernel module of a linear controller, its law and its records (one row)."""
+    from ballbot.fastsim.batch import controller_law
+    from ballbot.fastsim.compiled import law_records, load_kernel
 
-    kernel = load_kernel(pham_plant.options)
-    rng = np.random.default_rng(2)
+    law, params, definition = controller_law(to_linear_controller(ctrl))
+    kernel = load_kernel(options, law)
+    return kernel, law, definition, law_records(kernel, law, [params])
+
+
+def test_compiled_law_step_equals_the_python_law(pham_plant, pham):
+    """The kernel's controller sample (the printed law on the kernel's records) against the
+    controller's Python step (the same law run in Python): 200 random samples with yaw beyond
+    +-pi and saturation; rounding only (1e-12 N m, observed 0)."""
     ctrl = make_controller(pham, "pham-double-loop", torque_limit=2.5, dt=0.015)
-    lti = to_linear_controller(ctrl)
-    a = kernel_arrays(lti)
+    kernel, _, _, rec = _lti_kernel(pham_plant.options, ctrl)
+    rng = np.random.default_rng(2)
     ctrl.reset()
-    xc = np.zeros((1, lti.n_c))
-    w, xh, dxc = np.empty(lti.n_w), np.empty(lti.n_c), np.empty(lti.n_c)
-    u = np.zeros((2, lti.n_u))
-    for k in range(200):
+    kernel.law_reset(rec.params, rec.state, 0)
+    u = np.zeros(3)
+    for _ in range(200):
         y, ref = _random_inputs(rng)
         r = np.array([*ref.position, *ref.velocity, ref.yaw, ref.yaw_rate])
-        ok = kernel.controller_update(k == 0, y, r, xc[0], a["c_ad"], a["c_b"], a["c_c"],
-                                      a["c_d"], a["c_u0"], a["c_umax"], a["c_aw"], a["c_xc0"],
-                                      a["c_x0"], a["c_flags"], a["c_pair"], w, xh, dxc, u[0],
-                                      u[1])
+        kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
         expected = ctrl.step(0.0, y, ref)
-        assert ok
-        np.testing.assert_allclose(u[1], expected, rtol=0.0, atol=1e-12)
-        np.testing.assert_allclose(xc[0], ctrl.x5, rtol=0.0, atol=1e-13)
+        np.testing.assert_allclose(u, expected, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(rec.state.xc[0], ctrl.state_vector, rtol=0.0, atol=1e-13)
+
+
+def test_kernel_module_runs_the_law_printed_from_its_definition(pham_plant, pham):
+    """The kernel module holds the LTI law as ballbot.targets.numba_source prints it from the
+    definition, and the loops call it; no hand-written controller is left in it."""
+    from ballbot.fastsim import compiled
+    from ballbot.targets.numba_source import law_numba_source
+
+    kernel, law, definition, _ = _lti_kernel(pham_plant.options, make_controller(
+        pham, "pham-double-loop", dt=0.015))
+    text = open(kernel.__file__, encoding="utf-8").read()
+    printed = law_numba_source(definition, "lti", jit_line=compiled._LAW_JIT_LINE,
+                               entry_jit_line=compiled._LAW_ENTRY_JIT_LINE)
+    assert printed in text
+    assert "law_step = lti_step\n" in text and "law_reset = lti_reset\n" in text
+    for gone in ("controller_update", "lotfiani_update", "CONTROLLER", "_solve_small"):
+        assert gone not in text
+    # every controller function of the module is one of the printed law's
+    import ast
+
+    defined = {n.name for n in ast.parse(text).body if isinstance(n, ast.FunctionDef)}
+    law_fns = {n.name for n in ast.parse(printed).body if isinstance(n, ast.FunctionDef)}
+    assert {"lti_step", "lti_reset"} <= law_fns <= defined
+    assert not {n for n in defined - law_fns if n.startswith("lti_")}
+
+
+def test_a_perturbed_coefficient_changes_the_compiled_loop(pham):
+    """One entry of D changed in the controller's parameters: the compiled loop's torques
+    change, and equal the reference simulator's run of the changed controller (rounding)."""
+    s = load_scenario("pham-impulse").with_model("3d")
+    plant, ctrl = make_plant(s.robot, "3d"), scenario_controller(s)
+    form = to_linear_controller(ctrl)
+    D = np.array(form.D)
+    D[0, 2] *= 1.05  # the first torque's gain on the roll angle
+    changed = dataclasses.replace(form, D=D)
+    kw = _scenario_kwargs(s, 1.0)
+    kw["x0"] = np.array(kw["x0"], dtype=float)
+    kw["x0"][2] = math.radians(2.0)  # a roll to correct (the kick comes later)
+    base = simulate_fast(plant, form, **kw)
+    fast = simulate_fast(plant, changed, **kw)
+    ref = simulate(plant, changed.controller(), integrator="rk4", rk4_substeps=15, **kw)
+    assert np.max(np.abs(fast.inputs - base.inputs)) > 1e-4
+    np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.slow  # compiles a kernel module for the changed law (tens of seconds)
+def test_a_perturbed_line_of_the_law_changes_the_compiled_loop(tmp_path, monkeypatch):
+    """The LTI law's module copied with one operator changed (the integrator update's sign):
+    the kernel generated from that definition runs the changed law, sample for sample what the
+    changed law gives in Python, and no longer what the real one gives."""
+    import importlib.util
+
+    from ballbot.controllers.law_controller import LawController
+    from ballbot.controllers.laws import common
+    from ballbot.controllers.laws import lti as lti_module
+    from ballbot.controllers.lti import lti_law
+    from ballbot.fastsim import batch as batch_module
+
+    source = open(lti_module.__file__, encoding="utf-8").read()
+    line = "        s.xc[j] = s.xc[j] + w.dx[j]\n"
+    assert source.count(line) == 1
+    path = tmp_path / "lti_changed.py"
+    path.write_text(source.replace(line, line.replace(" + ", " - ")), encoding="utf-8")
+    spec = importlib.util.spec_from_file_location("lti_changed", path)
+    changed_module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(changed_module)
+
+    def changed_law(form):
+        definition, params = lti_law(form)
+        return dataclasses.replace(definition, modules=(changed_module, common)), params
+
+    s = load_scenario("pham-impulse").with_model("3d")
+    plant, ctrl = make_plant(s.robot, "3d"), scenario_controller(s)
+    kw = _scenario_kwargs(s, 1.0)
+    kw["x0"] = np.array(kw["x0"], dtype=float)
+    kw["x0"][2] = math.radians(2.0)  # a roll to correct: the integrators move
+    base = simulate_fast(plant, ctrl, **kw)
+    monkeypatch.setattr(batch_module, "lti_law", changed_law)
+    fast = simulate_fast(plant, ctrl, **kw)
+    definition, params = changed_law(to_linear_controller(ctrl))
+    python = LawController(definition, params, name="changed")
+    ref = simulate(plant, python, integrator="rk4", rk4_substeps=15, **kw)
+    assert np.max(np.abs(fast.inputs - base.inputs)) > 1e-4
+    np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=1e-12)
 
 
 def test_nonlinear_controller_has_no_linear_form():
@@ -122,18 +211,18 @@ def test_scheduled_code_computes_bitwise_the_generated_code(rough_pham):
     """rhs_one (critical path first) and rk4_step_one (4 stages interleaved) only reorder the
     generated statements: as plain Python they give bitwise the generated rhs and its RK4 step
     (the arithmetic of run_block_rk4), and so do the compiled functions."""
-    from ballbot.fastsim import compiled
+    from ballbot.fastsim import model_source as ms
     from ballbot.fastsim.schedule import rk4_step_source
     from ballbot.models import threed
 
     plant = Ballbot3D(rough_pham)
     opts = plant.options
     gen = threed.numeric_module(opts)
-    text = compiled._model_module_text(opts)[1]
-    rhs = compiled._Rhs(compiled._function(text, "rhs"), len(threed.PARAMETER_NAMES))
-    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, opts.n_x, compiled._JIT_LINE)
-    ns = _plain(rhs.prepare_source() + compiled.rhs_one_source(rhs) + step_src, {})
-    kernel = compiled.load_kernel(opts)
+    text = ms.model_module_text(opts)[1]
+    rhs = ms._Rhs(ms._function(text, "rhs"), len(threed.PARAMETER_NAMES))
+    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, opts.n_x, ms.JIT_LINE)
+    ns = _plain(rhs.prepare_source() + ms.rhs_one_source(rhs) + step_src, {})
+    kernel = _lti_kernel(opts, make_controller(rough_pham, "lqr", dt=0.01))[0]
     p = np.ascontiguousarray(plant.parameters, dtype=float)
     px = np.empty(kernel.N_PX)
     ns["prepare_parameters"](p, px)
@@ -165,14 +254,20 @@ def test_scheduled_code_computes_bitwise_the_generated_code(rough_pham):
         assert np.array_equal(dx, k1)
 
 
-def test_kernel_key_covers_the_scheduler(tmp_path, monkeypatch):
-    """A changed scheduler gives a new kernel key (no stale cached kernel)."""
+@pytest.mark.parametrize("changed", ["schedule.py", "kernel/loops.py", "layouts.py"])
+def test_kernel_key_covers_the_generator_and_the_templates(tmp_path, monkeypatch, changed):
+    """A changed scheduler, template part or layout gives a new kernel key (no stale kernel)."""
+    import shutil
+
     from ballbot.fastsim import compiled
 
     before = compiled._generator_digest()
-    changed = tmp_path / "schedule.py"
-    changed.write_bytes(compiled._SCHEDULE.read_bytes() + b"\n# changed\n")
-    monkeypatch.setattr(compiled, "_SCHEDULE", changed)
+    copy = tmp_path / "fastsim"
+    shutil.copytree(compiled._HERE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    with open(copy / changed, "a", encoding="utf-8") as fh:
+        fh.write("\n# changed\n")
+    monkeypatch.setattr(compiled, "_HERE", copy)
+    monkeypatch.setattr(compiled, "_KERNEL_DIR", copy / "kernel")
     compiled._generator_digest.cache_clear()
     try:
         assert compiled._generator_digest() != before
@@ -194,6 +289,12 @@ def test_rk4_equals_reference(name, t_final):
     np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-10)
     np.testing.assert_allclose(fast.references, ref.references, rtol=0.0, atol=0.0)
+    # the law's signals at every sample (the last row repeats the last sample's), named and
+    # in the order of the reference's
+    assert list(fast.signals) == list(ref.signals) and "tau_demand_1" in fast.signals
+    assert fast.signal_units == ref.signal_units
+    for key, values in ref.signals.items():
+        np.testing.assert_allclose(fast.signals[key], values, rtol=0.0, atol=1e-10, err_msg=key)
     if name == "pham-impulse":  # the kick moved the robot: the comparison is not trivial
         assert np.max(np.abs(ref.states[ref.time > 15.0, 2])) > math.radians(0.3)
 
@@ -324,13 +425,9 @@ def test_determinism_and_columns(pham, pham_plant):
 
 def test_sweep_backend_gives_the_reference_rows():
     """The 'fast' sweep backend batches what it can; its result rows equal the reference's."""
-    from ballbot.fastsim import register_sweep_backend
     from ballbot.sweep import load_sweep
     from ballbot.sweep.executor import backend_names, evaluate_runs
 
-    # ballbot.fastsim registers itself when the executor is already loaded; here the executor
-    # was imported after it, so register explicitly
-    register_sweep_backend()
     assert "fast" in backend_names()
     spec = load_sweep("zhou-robustness")
     runs = [0, 1, 2, 3]

@@ -36,7 +36,7 @@ from ballbot.simulation.references import Line
 numba = pytest.importorskip("numba")
 
 from ballbot.fastsim import simulate_batch, simulate_fast  # noqa: E402
-from ballbot.fastsim.compiled import load_kernel  # noqa: E402
+from ballbot.fastsim.compiled import load_kernel, lotfiani_kernel_law  # noqa: E402
 from ballbot.fastsim.lotfiani import to_lotfiani_form  # noqa: E402
 from ballbot.models.threed import Ballbot3D  # noqa: E402
 
@@ -69,7 +69,7 @@ def test_compiled_step_equals_python_step(cmu, law, uncertain):
     """
     ctrl = _controller(cmu, law, limit=math.inf, uncertain=uncertain)
     form = to_lotfiani_form(ctrl)
-    kernel = load_kernel(Ballbot3D(cmu).options, nominal=form.nominal_options)
+    kernel = load_kernel(Ballbot3D(cmu).options, lotfiani_kernel_law(form.nominal_options))
     rng = np.random.default_rng(7)
     ws = np.empty((8, 5, 5))
     u_cmd = np.empty(2)
@@ -91,7 +91,7 @@ def test_compiled_step_equals_python_step(cmu, law, uncertain):
 def test_compiled_step_clips_to_the_controller_limit(cmu):
     ctrl = _controller(cmu, "smc", limit=0.5)
     form = to_lotfiani_form(ctrl)
-    kernel = load_kernel(Ballbot3D(cmu).options, nominal=form.nominal_options)
+    kernel = load_kernel(Ballbot3D(cmu).options, lotfiani_kernel_law(form.nominal_options))
     y = np.zeros(10)
     y[2] = 0.2
     u_cmd, u_ctl = np.empty(2), np.empty(2)
@@ -193,12 +193,10 @@ def test_unsupported_combinations_say_so(cmu):
 def test_sweep_backend_runs_lotfiani_compiled_with_the_reference_rows(monkeypatch):
     """The 'fast' backend batches the CTM and SMC runs (no fallback); rows == reference rows."""
     from ballbot.fastsim import batch as batch_module
-    from ballbot.fastsim import register_sweep_backend
     from ballbot.sweep.executor import evaluate_runs
     from ballbot.sweep.spec import parse_sweep, resolve_sweep_path
     from ballbot.yamlfields import load_yaml_mapping
 
-    register_sweep_backend()
     data = load_yaml_mapping(resolve_sweep_path("lotfiani-robustness"))
     data["scenario"]["duration"] = 1.0
     data["scenario"]["disturbances"][0]["start"] = 0.5

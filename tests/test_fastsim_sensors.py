@@ -4,11 +4,12 @@ The compiled loop integrates the wheel angles with the same RK4 stages (RK45: in
 error-controlled state) as ``ballbot.simulation.simulate`` does, draws the IMU noise from the
 same Generator in the same order and runs the estimator with the same operations, so the runs
 agree to rounding: states 1e-12, torques 1e-10 and the recorded signals (what the controller
-received, wheel angles and speeds, encoder readings) 1e-12 at the control samples, as the
-ideal loop (tests/test_fastsim.py). The rounding differences that remain (numpy's matrix
-products and trigonometric functions against the kernel's sums and libm) could move an
-encoder reading by a whole count only if a wheel angle fell within ~1e-16 rad of a count
-boundary at a sample; no run here does. Batch against single runs: bitwise.
+received, wheel angles and speeds, encoder readings, and the law's own signals) 1e-12 (relative
+to their size, or absolute) at the control samples, as the ideal loop (tests/test_fastsim.py).
+The rounding differences that remain (numpy's matrix products and trigonometric functions
+against the kernel's sums and libm) could move an encoder reading by a whole count only if a
+wheel angle fell within ~1e-16 rad of a count boundary at a sample; no run here does. Batch
+against single runs: bitwise.
 """
 
 from __future__ import annotations
@@ -82,11 +83,11 @@ def _assert_agree(fast, ref, states=1e-12):
     assert fast.time[-1] == pytest.approx(ref.time[-1], abs=1e-12)  # the end (a crossing)
     np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=states)
     np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-10)
-    assert fast.signals, "the run records the hardware signals"
-    # the reference's hardware signals, in its order; the controller's own are not recorded
-    assert list(fast.signals) == [k for k in ref.signals if k in fast.signals]
+    assert "actuator_limited" in fast.signals, "the run records the hardware signals"
+    # the reference's signals, the controller's and the hardware's, in its order
+    assert list(fast.signals) == list(ref.signals)
     for name, values in fast.signals.items():
-        np.testing.assert_allclose(values, ref.signals[name], rtol=0.0, atol=1e-12,
+        np.testing.assert_allclose(values, ref.signals[name], rtol=1e-12, atol=1e-12,
                                    err_msg=name)
     for key in ("sensors", "actuators", "delay_steps", "seed"):
         assert fast.settings[key] == ref.settings[key]
@@ -104,10 +105,13 @@ def test_noise_is_drawn_as_the_reference_draws_it(plant):
 
 def test_kernel_wheel_speeds_and_table_columns(plant):
     """The compiled W A(q) q_dot is Ballbot3D.wheel_speeds; the Python tables match the kernel."""
+    from ballbot.controllers.registry import make_controller
     from ballbot.fastsim import sensors
+    from ballbot.fastsim.batch import controller_law, fast_controller
     from ballbot.fastsim.compiled import load_kernel
 
-    kernel = load_kernel(plant.options)
+    lqr = fast_controller(make_controller(plant.robot, "lqr", dt=0.01))
+    kernel = load_kernel(plant.options, controller_law(lqr)[0])
     rng = np.random.default_rng(4)
     out = np.empty(3)
     for _ in range(50):
@@ -187,7 +191,8 @@ def test_batch_with_sensors_equals_single_runs_bitwise(plant, ctrl):
             assert list(run.signals) == list(single.signals)
             for name in single.signals:
                 np.testing.assert_array_equal(run.signals[name], single.signals[name])
-            assert bool(run.signals) == (models[i] is not None or delays[i] > 0)
+            # the hardware's signals only where there is hardware (the law's always)
+            assert ("actuator_limited" in run.signals) == (models[i] is not None or delays[i] > 0)
 
 
 def test_sensor_arguments_are_checked(plant, ctrl):
@@ -203,13 +208,11 @@ def test_sensor_arguments_are_checked(plant, ctrl):
 
 def test_sweep_backend_runs_sensor_cases_fast_with_the_reference_rows(monkeypatch):
     """A sweep with a sensor model and a delay (per-sample noise seeds): fast rows == reference."""
-    from ballbot.fastsim import register_sweep_backend
     from ballbot.sweep import executor
     from ballbot.sweep.executor import evaluate_runs
     from ballbot.sweep.spec import parse_sweep, resolve_sweep_path
     from ballbot.yamlfields import load_yaml_mapping
 
-    register_sweep_backend()
     data = load_yaml_mapping(resolve_sweep_path("zhou-robustness"))
     data["scenario"] |= {
         "duration": 2.0, "simulation": {"integrator": "rk4", "delay_steps": 1},

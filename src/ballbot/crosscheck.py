@@ -530,30 +530,25 @@ class _Loop:
 
 
 def _compiled_loop(lti: Any, options: Any) -> _Loop:
-    from ballbot.fastsim import load_kernel
+    """The controller sample of the compiled loop: the law printed into its kernel module."""
+    from ballbot.fastsim.batch import controller_law
+    from ballbot.fastsim.compiled import law_records, load_kernel
 
-    kernel = load_kernel(options)
-    from ballbot.fastsim.linear_controller import kernel_arrays
-
-    a = kernel_arrays(lti)
-    xc = np.zeros(lti.n_c)
-    w = np.empty(lti.n_w)
-    xh, dxc = np.empty(max(lti.n_c, 1)), np.empty(max(lti.n_c, 1))
-    u_cmd, u = np.zeros(lti.n_u), np.zeros(lti.n_u)
-    first = [True]
-    # One call on scratch copies now, so that the JIT compile (or the load of numba's cache)
-    # is not timed as part of the first sample.
-    kernel.controller_update(True, np.zeros(lti.n_y), np.zeros(6), xc.copy(), a["c_ad"],
-                             a["c_b"], a["c_c"], a["c_d"], a["c_u0"], a["c_umax"], a["c_aw"],
-                             a["c_xc0"], a["c_x0"], a["c_flags"], a["c_pair"], w.copy(),
-                             xh.copy(), dxc.copy(), u_cmd.copy(), u.copy())
+    law, params, _ = controller_law(lti)
+    kernel = load_kernel(options, law)
+    u = np.zeros(lti.n_u)
+    # One sample on scratch records now, so that the JIT compile (or the load of numba's
+    # cache) is not timed as part of the first sample.
+    scratch = law_records(kernel, law, [params])
+    kernel.law_reset(scratch.params, scratch.state, 0)
+    kernel.law_step(scratch.params, scratch.state, scratch.work, np.zeros(lti.n_y), np.zeros(6),
+                    u.copy(), scratch.signals, 0)
+    rec = law_records(kernel, law, [params])
+    kernel.law_reset(rec.params, rec.state, 0)
 
     def step(t: float, y: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        kernel.controller_update(first[0], y, r, xc, a["c_ad"], a["c_b"], a["c_c"], a["c_d"],
-                                 a["c_u0"], a["c_umax"], a["c_aw"], a["c_xc0"], a["c_x0"],
-                                 a["c_flags"], a["c_pair"], w, xh, dxc, u_cmd, u)
-        first[0] = False
-        return u_cmd.copy(), u.copy()
+        kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
+        return u.copy(), u.copy()
 
     return _Loop(step, f"{lti.name} (compiled)")
 

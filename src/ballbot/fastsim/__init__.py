@@ -17,22 +17,25 @@ for what the fast path computes, how it is checked against the reference and how
 
 from __future__ import annotations
 
-import sys
-
-from ballbot.fastsim.batch import INTEGRATORS, BatchResult, simulate_batch, sweep_backend
+from ballbot.fastsim.batch import (
+    INTEGRATORS,
+    BatchResult,
+    simulate_batch,
+    simulate_fast,
+    sweep_backend,
+)
 from ballbot.fastsim.compiled import (
     LANES,
     STATUS_NAMES,
     FastPathUnavailable,
+    kernel_law,
     kernel_source,
     load_kernel,
     require_numba,
-    simulate_fast,
 )
 from ballbot.fastsim.linear_controller import (
     LinearController,
     NotLinearError,
-    kernel_arrays,
     to_linear_controller,
 )
 from ballbot.fastsim.lotfiani import LotfianiForm, to_lotfiani_form
@@ -46,10 +49,9 @@ __all__ = [
     "LinearController",
     "LotfianiForm",
     "NotLinearError",
-    "kernel_arrays",
+    "kernel_law",
     "kernel_source",
     "load_kernel",
-    "register_sweep_backend",
     "require_numba",
     "simulate_batch",
     "simulate_fast",
@@ -58,15 +60,3 @@ __all__ = [
     "to_lotfiani_form",
 ]
 
-
-def register_sweep_backend() -> None:
-    """Register :func:`sweep_backend` with :mod:`ballbot.sweep` as ``"fast"``."""
-    from ballbot.sweep.executor import register_backend
-
-    register_backend("fast", sweep_backend)
-
-
-# The sweep executor imports this package to find its 'fast' backend; register then (and only
-# then: importing ballbot.sweep costs half a second that a plain fast-path user need not pay).
-if "ballbot.sweep.executor" in sys.modules:
-    register_sweep_backend()

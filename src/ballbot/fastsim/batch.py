@@ -14,7 +14,7 @@ functions release the GIL; a numba ``prange`` driver would add 11 s of cold comp
 threading-layer dependency for the same scaling). A group too small for a block runs its
 rollouts one by one. RK45 rollouts (adaptive steps, no common grid) run one per task, in
 parallel. Every rollout gives bit for bit the numbers it gives alone
-(:func:`~ballbot.fastsim.compiled.simulate_fast`): the block is arithmetic on independent lanes,
+(:func:`simulate_fast`): the block is arithmetic on independent lanes,
 in the same order as the single-rollout code (tested).
 
 Shared across the batch: the sample period, the end time, the reference, the fall limit and the
@@ -36,21 +36,22 @@ from typing import Any
 import numpy as np
 
 from ballbot.controllers.base import reference_vector
+from ballbot.controllers.lti import lti_law
 from ballbot.errors import BallbotInputError
 from ballbot.fastsim.compiled import (
     LANES,
     STATUS_NAMES,
+    KernelLaw,
     check_plant,
+    kernel_law,
+    law_records,
     load_kernel,
+    lotfiani_kernel_law,
     require_numba,
     rk4_substeps_for,
 )
-from ballbot.fastsim.linear_controller import (
-    N_R,
-    LinearController,
-    kernel_arrays,
-    to_linear_controller,
-)
+from ballbot.fastsim.layouts import Disturbances, Grid, Outcome, Record, Rk45, Runs
+from ballbot.fastsim.linear_controller import LinearController, to_linear_controller
 from ballbot.fastsim.lotfiani import FIELDS as LOTFIANI_FIELDS
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
@@ -93,6 +94,11 @@ class BatchResult:
         controller received (10), the wheel angles, wheel speeds, estimated wheel speeds and
         encoder readings (n_u each) and the limit flag; :meth:`result` names them as the
         reference does (``<state>_meas``, ``wheel_angle_i``, ...). NaN for runs without them.
+    law_signals : ndarray or None
+        With ``record``: shape (N, R, n_s), per row the controller law's signal record after
+        the sample of the row (the last row repeats the last sample's), its entries in order
+        (:func:`ballbot.law.definition.record_values`); :meth:`result` names them as the
+        reference does.
     n_rows : ndarray of int, shape (N,)
         Recorded rows of each run.
     wall_s : float
@@ -113,6 +119,7 @@ class BatchResult:
     inputs: np.ndarray | None = None
     commanded_inputs: np.ndarray | None = None
     signals: np.ndarray | None = None
+    law_signals: np.ndarray | None = None
     wall_s: float = 0.0
     settings: dict[str, Any] = field(default_factory=dict)
     _context: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -193,7 +200,11 @@ class BatchResult:
                       "required step size is less than spacing between numbers")
         plant = c["plant"]
         hw = c["hardware"]
-        signals, units = ({}, {}) if self.signals is None else hw.signals(i, self.signals[i, :n])
+        hw_signals, hw_units = (({}, {}) if self.signals is None
+                                else hw.signals(i, self.signals[i, :n]))
+        signals, units = self._law_signals(i, n, plant, set(hw_signals))
+        signals |= hw_signals
+        units |= hw_units
         return SimResult(
             time=t, states=states, inputs=u, commanded_inputs=uc, references=refs,
             signals=signals, signal_units=units,
@@ -207,6 +218,29 @@ class BatchResult:
             settings=dict(self.settings) | _run_limits(c, i) | hw.settings(i),
             disturbances=tuple(describe(d) for d in c["disturbances"][i]),
         )
+
+
+    def _law_signals(self, i: int, n: int, plant: Any,
+                     taken: set[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+        """Run ``i``'s controller signals named as the reference loop names them."""
+        from ballbot.simulation.loop import controller_signal_names, reserved_names
+
+        definition = self._context["definitions"][i]
+        if self.law_signals is None or definition is None:
+            return {}, {}
+        # as LawController.signals(): one entry per name, in order (a repeated name: the last)
+        column: dict[str, int] = {}
+        unit: dict[str, str] = {}
+        k = 0
+        for f in definition.signals.fields:
+            for name, u in zip(f.entry_names(), f.entry_units(), strict=True):
+                column[name] = k
+                unit[name] = u
+                k += 1
+        names = controller_signal_names(column, reserved_names(plant) | taken)
+        rows = self.law_signals[i, :n]
+        return ({names[e]: rows[:, c].copy() for e, c in column.items()},
+                {names[e]: unit[e] for e in column})
 
 
 def _run_limits(context: dict[str, Any], i: int) -> dict[str, Any]:
@@ -340,76 +374,66 @@ def fast_controller(controller: Any, robot: Any = None) -> LinearController | Lo
     return to_linear_controller(controller, robot)
 
 
-def _lotfiani_arrays(ctrls: list[LotfianiForm], n_u: int) -> tuple[dict[str, np.ndarray], Any]:
-    """(LTI arrays of size zero, lf, lfp) for a batch of Lotfiani controllers, and their model.
+def controller_law(ctrl: LinearController | LotfianiForm) -> tuple[KernelLaw, Any, Any]:
+    """The kernel's law, the parameter record and the law definition of a compiled form.
 
-    The kernel variant never reads the LTI arrays (its branch is compiled out), but they keep
-    the one argument list of both variants.
+    A linear form runs the LTI law (:func:`ballbot.controllers.lti.lti_law`); a Lotfiani form
+    the hand-written kernel variant (:func:`~ballbot.fastsim.compiled.lotfiani_kernel_law`,
+    definition None: no signals).
     """
+    if isinstance(ctrl, LotfianiForm):
+        law = lotfiani_kernel_law(ctrl.nominal_options)
+        return law, law.params.make(lf=ctrl.real, lfp=ctrl.nominal), None
+    definition, params = lti_law(ctrl)
+    return kernel_law(definition), params, definition
+
+
+def _controller_laws(ctrls: list[LinearController | LotfianiForm],
+                     n_u: int) -> tuple[KernelLaw, list[Any], list[Any]]:
+    """The batch's one kernel law, and each run's parameter record and law definition."""
     first = ctrls[0]
     for c in ctrls:
         if c.dt != first.dt:
             raise BallbotInputError(f"all controllers of a batch must share one sample period "
                                     f"(got {c.dt} s and {first.dt} s)")
-        if c.nominal_options != first.nominal_options:
+    if first.n_u != n_u:
+        raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
+                                "inputs")
+    laws = [controller_law(c) for c in ctrls]
+    law = laws[0][0]
+    for other, _, _ in laws:
+        if other.name != law.name:
+            raise BallbotInputError("a batch runs linear controllers or Lotfiani controllers, "
+                                    "not both (one kernel variant per batch)")
+        if other.digest != law.digest:
             raise BallbotInputError(
                 "all Lotfiani controllers of a batch must have internal models of one structure "
                 "(friction in all or in none)")
-    if first.n_u != n_u:
-        raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
-                                "inputs")
-    n = len(ctrls)
-    n_y = len(STATE_NAMES)
-    n_w = n_y + N_R  # [y; r], as LinearController
-    i8 = np.int64
-    arr = {"c_ad": np.zeros((n, 0, 0)), "c_b": np.zeros((n, 0, n_w)),
-           "c_c": np.zeros((n, n_u, 0)), "c_d": np.zeros((n, n_u, n_w)),
-           "c_u0": np.zeros((n, n_u)), "c_umax": np.full((n, n_u), np.inf),
-           "c_aw": np.zeros((n, n_u, 0)), "c_xc0": np.zeros((n, 0)),
-           "c_x0": np.zeros((n, 0, n_y)), "c_flags": np.zeros((n, 3), i8),
-           "c_pair": np.zeros((n, 0, 2), i8),
-           "lf": np.ascontiguousarray(np.stack([c.real for c in ctrls])),
-           "lfp": np.ascontiguousarray(np.stack([c.nominal for c in ctrls]))}
-    return arr, first.nominal_options
-
-
-def _controller_arrays(ctrls: list[LinearController], n_u: int) -> dict[str, np.ndarray]:
-    first = ctrls[0]
-    for c in ctrls:
-        if (c.n_c, c.n_u, c.n_y) != (first.n_c, first.n_u, first.n_y):
+        if other.shapes() != law.shapes():
             raise BallbotInputError("all controllers of a batch must have the same numbers of "
-                                    "states, outputs and inputs")
-        if c.dt != first.dt:
-            raise BallbotInputError(f"all controllers of a batch must share one sample period "
-                                    f"(got {c.dt} s and {first.dt} s)")
-    if first.n_u != n_u:
-        raise BallbotInputError(f"controller gives {first.n_u} torques but the plant has {n_u} "
-                                "inputs")
-    parts = [kernel_arrays(c) for c in ctrls]
-    out = {k: np.ascontiguousarray(np.stack([p[k] for p in parts])) for k in parts[0]}
-    out["lf"] = np.zeros((len(ctrls), 0))
-    out["lfp"] = np.zeros((len(ctrls), 0))
-    return out
+                                    "states, outputs, inputs and signals")
+    return law, [p for _, p, _ in laws], [d for _, _, d in laws]
 
 
-def _disturbance_arrays(dists: list[tuple[Any, ...]]) -> dict[str, np.ndarray]:
+def _disturbance_arrays(dists: list[tuple[Any, ...]]) -> Disturbances:
+    """The runs' force and torque pulses as the kernel reads them."""
     from ballbot.simulation.disturbances import ForceImpulse, TorquePulse
 
     n = len(dists)
     nd = max(1, max(len(d) for d in dists))
-    out = {"d_n": np.zeros(n, np.int64), "d_start": np.zeros((n, nd)),
-           "d_end": np.zeros((n, nd)), "d_force": np.zeros((n, nd, 3)),
-           "d_height": np.zeros((n, nd)), "d_torque": np.zeros((n, nd, 3))}
+    out = Disturbances(n=np.zeros(n, np.int64), start=np.zeros((n, nd)), end=np.zeros((n, nd)),
+                       force=np.zeros((n, nd, 3)), height=np.zeros((n, nd)),
+                       torque=np.zeros((n, nd, 3)))
     for i, ds in enumerate(dists):
-        out["d_n"][i] = len(ds)
+        out.n[i] = len(ds)
         for k, d in enumerate(ds):
-            out["d_start"][i, k] = float(d.start)
-            out["d_end"][i, k] = float(d.end)
+            out.start[i, k] = float(d.start)
+            out.end[i, k] = float(d.end)
             if isinstance(d, ForceImpulse):
-                out["d_force"][i, k] = d.force
-                out["d_height"][i, k] = d.height
+                out.force[i, k] = d.force
+                out.height[i, k] = d.height
             elif isinstance(d, TorquePulse):
-                out["d_torque"][i, k] = d.torque
+                out.torque[i, k] = d.torque
             else:
                 raise BallbotInputError(f"the compiled loop knows ForceImpulse and TorquePulse, "
                                         f"not {type(d).__name__}")
@@ -511,10 +535,9 @@ def simulate_batch(
         Fall limit [rad].
     integrator : {"rk4", "rk45"}
     step, rk4_substeps, rtol, atol, max_step
-        As :func:`~ballbot.fastsim.compiled.simulate_fast`.
+        As :func:`simulate_fast`.
     sensors : SensorModel or sequence of N (SensorModel or None), optional
-        Sensor model of every run, or of each (see :func:`~ballbot.fastsim.compiled.
-        simulate_fast`).
+        Sensor model of every run, or of each (see :func:`simulate_fast`).
     delay_steps : int or sequence of N ints
         Computation delay [samples].
     seed : int, numpy Generator, None, or sequence of N of them
@@ -564,22 +587,14 @@ def simulate_batch(
         raise BallbotInputError("a controller is required")
     dt = ctrls[0].dt
     pr, wt, robot_names = _robot_arrays(plant, robots, parameters, n)
-    n_lotfiani = sum(isinstance(c, LotfianiForm) for c in ctrls)
-    nominal = None
-    if n_lotfiani == 0:
-        carr = _controller_arrays(ctrls, n_u)
-    elif n_lotfiani == n:
-        if n_x != N_X:
-            # as the Python controller, which reads the 10 states of the model without spin
-            raise BallbotInputError(f"{ctrls[0].name} controls a plant with the {N_X} states "
-                                    f"{', '.join(STATE_NAMES)}; this plant has {n_x} "
-                                    f"({', '.join(sig.name for sig in plant.state)})")
-        carr, nominal = _lotfiani_arrays(ctrls, n_u)
-    else:
-        raise BallbotInputError("a batch runs linear controllers or Lotfiani controllers, not "
-                                "both (one kernel variant per batch)")
+    if any(isinstance(c, LotfianiForm) for c in ctrls) and n_x != N_X:
+        # as the Python controller, which reads the 10 states of the model without spin
+        raise BallbotInputError(f"{ctrls[0].name} controls a plant with the {N_X} states "
+                                f"{', '.join(STATE_NAMES)}; this plant has {n_x} "
+                                f"({', '.join(sig.name for sig in plant.state)})")
+    law, law_params, definitions = _controller_laws(ctrls, n_u)
     dists = _disturbance_lists(disturbances, n)
-    darr = _disturbance_arrays(dists)
+    dist = _disturbance_arrays(dists)
     lim = _limits(torque_limit, n, n_u)
     cos_fall = np.full(n, _cos_fall(fall_tilt))
     reference = Hold() if reference is None else reference
@@ -595,26 +610,24 @@ def simulate_batch(
     for i, ds in enumerate(dists):
         key = tuple(sorted({float(d.start) for d in ds} | {float(d.end) for d in ds}))
         groups.setdefault(key, []).append(i)
-    grid_parts: dict[str, list[np.ndarray]] = {k: [] for k in
-                                               ("it0", "it1", "iseg0", "iseg1", "st0", "st1",
-                                                "sn")}
+    grid_parts: dict[str, list[np.ndarray]] = {k: [] for k in Grid._fields[:-1]}
     refs_parts: list[np.ndarray] = []
     group_range: list[tuple[int, int]] = []
     n_int_total = 0
     n_seg_total = 0
     for members in groups.values():
-        grid = time_grid(dt, t_final, breakpoints(dists[members[0]]), substeps)
-        n_int = grid.n_intervals
+        g = time_grid(dt, t_final, breakpoints(dists[members[0]]), substeps)
         for k in ("it0", "it1", "st0", "st1", "sn"):
-            grid_parts[k].append(getattr(grid, k))
-        grid_parts["iseg0"].append(grid.iseg0 + n_seg_total)
-        grid_parts["iseg1"].append(grid.iseg1 + n_seg_total)
-        refs_parts.append(_reference_samples(reference, grid.it0))
-        group_range.append((n_int_total, n_int_total + n_int))
-        n_int_total += n_int
-        n_seg_total += grid.st0.shape[0]
-    gridc = {k: np.ascontiguousarray(np.concatenate(v)) for k, v in grid_parts.items()}
+            grid_parts[k].append(getattr(g, k))
+        grid_parts["iseg0"].append(g.iseg0 + n_seg_total)
+        grid_parts["iseg1"].append(g.iseg1 + n_seg_total)
+        refs_parts.append(_reference_samples(reference, g.it0))
+        group_range.append((n_int_total, n_int_total + g.n_intervals))
+        n_int_total += g.n_intervals
+        n_seg_total += g.st0.shape[0]
     refs = np.ascontiguousarray(np.concatenate(refs_parts))
+    grid = Grid(*(np.ascontiguousarray(np.concatenate(grid_parts[k])) for k in Grid._fields[:-1]),
+                refs)
     n_rec_rows = max(b - a for a, b in group_range) + 1
     hw = prepare_hardware(plant, robots, sensors, delay_steps, seed, n, n_rec_rows - 1, dt)
 
@@ -646,56 +659,50 @@ def simulate_batch(
     runs_arr = np.ascontiguousarray(np.array(task_runs, dtype=np.int64))
     i0 = np.array([a for a, _ in task_i], dtype=np.int64)
     i1 = np.array([b for _, b in task_i], dtype=np.int64)
+    # The law's rows: one per lane of every task (a lane repeating a run keeps its own state).
+    lanes = task_l if method == "rk4" else [1] * len(task_runs)
+    row0 = np.concatenate([[0], np.cumsum(lanes)]).astype(np.int64)
+    kernel = load_kernel(plant.options, law)
+    law_rec = law_records(kernel, law, [law_params[runs_arr[t, j]]
+                                        for t in range(len(lanes)) for j in range(lanes[t])])
 
-    out = {"o_status": np.zeros(n, np.int64), "o_tend": np.zeros(n), "o_xend": np.zeros((n, n_x)),
-           "o_cmin": np.zeros(n), "o_umax": np.zeros(n), "o_nsteps": np.zeros(n, np.int64),
-           "o_nrows": np.zeros(n, np.int64)}
-    if record:
-        rec_off = np.arange(n, dtype=np.int64)
-        o_t = np.full((n, n_rec_rows), np.nan)
-        o_x = np.full((n, n_rec_rows, n_x), np.nan)
-        o_u = np.full((n, n_rec_rows, n_u), np.nan)
-        o_uc = np.full((n, n_rec_rows, n_u), np.nan)
-        o_sig = np.full((n if hw.on else 0, n_rec_rows, hw.n_signals), np.nan)
-    else:
-        rec_off = np.full(n, -1, dtype=np.int64)
-        o_t = np.zeros((0, 0))
-        o_x = np.zeros((0, 0, n_x))
-        o_u = np.zeros((0, 0, n_u))
-        o_uc = np.zeros((0, 0, n_u))
-        o_sig = np.zeros((0, 0, hw.n_signals))
-    o_nsamp = np.zeros(n, np.int64)
-    kernel = load_kernel(plant.options, nominal=nominal)
-    common = (x0a.copy(), pr, wt, lim, cos_fall,
-              carr["c_ad"], carr["c_b"], carr["c_c"], carr["c_d"], carr["c_u0"], carr["c_umax"],
-              carr["c_aw"], carr["c_xc0"], carr["c_x0"], carr["c_flags"], carr["c_pair"],
-              carr["lf"], carr["lfp"],
-              darr["d_n"], darr["d_start"], darr["d_end"], darr["d_force"], darr["d_height"],
-              darr["d_torque"],
-              out["o_status"], out["o_tend"], out["o_xend"], out["o_cmin"], out["o_umax"],
-              out["o_nsteps"], out["o_nrows"], bool(record), o_t, o_x, o_u, o_uc,
-              hw.on, hw.kernel_tables(o_sig, o_nsamp))
-    g = gridc
+    out = Outcome(status=np.zeros(n, np.int64), t_end=np.zeros(n), x_end=np.zeros((n, n_x)),
+                  cos_min=np.zeros(n), torque_max=np.zeros(n), n_steps=np.zeros(n, np.int64),
+                  n_rows=np.zeros(n, np.int64))
+    n_rec = n if record else 0
+    rows = n_rec_rows if record else 0
+    rec = Record(on=bool(record),
+                 offset=np.arange(n, dtype=np.int64) if record else np.full(n, -1, np.int64),
+                 t=np.full((n_rec, rows), np.nan), x=np.full((n_rec, rows, n_x), np.nan),
+                 u=np.full((n_rec, rows, n_u), np.nan),
+                 u_cmd=np.full((n_rec, rows, n_u), np.nan),
+                 hw=np.full((n_rec if hw.on else 0, rows, hw.n_signals), np.nan),
+                 law=np.full((n_rec, rows, law.n_signals), np.nan))
+    n_samples = np.zeros(n, np.int64)
+    tables = hw.kernel_tables(n_samples)
+    plant_runs = Runs(x0=x0a.copy(), params=pr, wheels=wt, limit=lim, cos_fall=cos_fall)
     if method == "rk4":
         tl = np.array(task_l, dtype=np.int64)
         order = np.argsort(-tl, kind="stable")  # big blocks first: the pool balances the rest
+        n_scratch = kernel.W_ROWS * LANES
 
         def run_task(b: int) -> None:
-            kernel.run_block_rk4(int(tl[b]), runs_arr[b], int(i0[b]), int(i1[b]), g["it0"],
-                                 g["it1"], g["iseg0"], g["iseg1"], g["st0"], g["st1"], g["sn"],
-                                 refs, rec_off, *common)
+            # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
+            scratch = np.empty(n_scratch) if tl[b] > 1 else None
+            kernel.run_block_rk4(runs_arr[b], int(row0[b]), int(i0[b]), int(i1[b]), scratch,
+                                 grid, plant_runs, dist, law_rec, out, rec, tables)
     else:
         order = np.arange(runs_arr.shape[0])
+        tol = Rk45(float(rtol), float(atol), max_step_v)
 
         def run_task(b: int) -> None:
-            kernel.run_one_rk45(int(runs_arr[b, 0]), int(i0[b]), int(i1[b]), g["it0"], g["it1"],
-                                g["iseg0"], g["iseg1"], g["st0"], g["st1"], refs, rec_off,
-                                float(rtol), float(atol), max_step_v, *common)
+            kernel.run_one_rk45(int(runs_arr[b, 0]), int(row0[b]), int(i0[b]), int(i1[b]), tol,
+                                grid, plant_runs, dist, law_rec, out, rec, tables)
 
     t0 = time.perf_counter()
     run_tasks(run_task, [int(b) for b in order], parallel=parallel, threads=threads)
     wall = time.perf_counter() - t0
-    hw.finish(o_nsamp)
+    hw.finish(n_samples)
 
     settings: dict[str, Any] = {
         "engine": "ballbot.fastsim (numba)", "dt_s": dt, "t_final_s": t_final,
@@ -711,19 +718,98 @@ def simulate_batch(
     for (a, b), members in zip(group_range, groups.values(), strict=True):
         run_range[members] = (a, b)
     context = {"plant": plant, "reference": reference, "disturbances": dists,
-               "refs": refs, "interval_t0": gridc["it0"], "interval_range": run_range,
+               "refs": refs, "interval_t0": grid.it0, "interval_range": run_range,
                "t_final": t_final, "fall_tilt": fall_tilt, "robot_names": robot_names,
                "controller_names": [c.name for c in ctrls], "hardware": hw,
-               "torque_limits": lim, "controller_limits": [_own_limit(c) for c in ctrls]}
+               "torque_limits": lim, "controller_limits": [_own_limit(c) for c in ctrls],
+               "definitions": definitions}
     return BatchResult(
-        status=out["o_status"], t_end=out["o_tend"], x_end=out["o_xend"],
-        peak_tilt=np.arccos(np.clip(out["o_cmin"], -1.0, 1.0)), max_torque=out["o_umax"],
-        n_steps=out["o_nsteps"], n_rows=out["o_nrows"],
-        time=o_t if record else None, states=o_x if record else None,
-        inputs=o_u if record else None, commanded_inputs=o_uc if record else None,
-        signals=o_sig if record and hw.on else None, wall_s=wall, settings=settings,
+        status=out.status, t_end=out.t_end, x_end=out.x_end,
+        peak_tilt=np.arccos(np.clip(out.cos_min, -1.0, 1.0)), max_torque=out.torque_max,
+        n_steps=out.n_steps, n_rows=out.n_rows,
+        time=rec.t if record else None, states=rec.x if record else None,
+        inputs=rec.u if record else None, commanded_inputs=rec.u_cmd if record else None,
+        signals=rec.hw if record and hw.on else None,
+        law_signals=rec.law if record else None, wall_s=wall, settings=settings,
         _context=context,
     )
+
+
+def simulate_fast(
+    plant: Any,
+    controller: Any,
+    *,
+    x0: np.ndarray | Sequence[float],
+    t_final: float,
+    reference: Any = None,
+    disturbances: Sequence[Any] = (),
+    torque_limit: float | np.ndarray | Sequence[float] | None = None,
+    fall_tilt: float | None = math.radians(30),
+    integrator: str = "rk4",
+    step: float = 1e-3,
+    rk4_substeps: int | None = None,
+    rtol: float = 1e-7,
+    atol: float = 1e-9,
+    max_step: float | None = None,
+    sensors: Any = None,
+    delay_steps: int = 0,
+    seed: Any = None,
+) -> Any:
+    """Simulate the 3D plant under a linear or a Lotfiani controller in the compiled loop.
+
+    The same call as :func:`ballbot.simulation.simulate` (keyword-only, same meaning and the
+    same :class:`~ballbot.simulation.SimResult`, controller signals included), for a
+    :class:`~ballbot.models.threed.Ballbot3D` and a controller with a linear form
+    (:func:`~ballbot.fastsim.linear_controller.to_linear_controller`) or Lotfiani's CTM or SMC
+    (:func:`~ballbot.fastsim.lotfiani.to_lotfiani_form`; torques agree with ``step()`` to
+    rounding, not bitwise).
+
+    Parameters
+    ----------
+    plant : Ballbot3D
+    controller : controller, design, LinearController or LotfianiForm
+        Converted by :func:`fast_controller`.
+    x0 : array_like, shape (n_x,)
+        Initial state.
+    t_final : float
+        End time [s].
+    reference : Reference, optional
+        Sampled at the controller instants (default: hold the origin).
+    disturbances : sequence of ForceImpulse or TorquePulse
+    torque_limit : float or array_like, optional
+        Actuator saturation [N m] applied after the controller's own limit.
+    fall_tilt : float or None
+        Tilt that stops the run as fallen [rad].
+    integrator : {"rk4", "rk45"}
+        Fixed-step RK4, or error-controlled Dormand-Prince (scipy's RK45 algorithm).
+    step : float
+        RK4 step [s] (default 1 ms): ``ceil(dt / step)`` steps per sample period.
+    rk4_substeps : int, optional
+        RK4 steps per sample period (overrides ``step``; the reference's argument).
+    rtol, atol, max_step : float
+        RK45 tolerances and largest step [s].
+    sensors : SensorModel, optional
+        Sensor model (:class:`ballbot.sensors.SensorModel`): the controller receives its
+        estimate; the wheel angles are integrated with the plant and the result holds the
+        reference's signals (``<state>_meas``, ``wheel_angle_i``, ...).
+    delay_steps : int
+        Computation delay: samples between computing a command and applying it.
+    seed : int or numpy.random.Generator, optional
+        Seed of the sensor noise (``None``: fresh entropy), as the reference's.
+
+    Returns
+    -------
+    SimResult
+        Recorded at every controller sample and at the end, as the reference.
+    """
+    batch = simulate_batch(
+        plant, controller, x0=np.asarray(x0, dtype=float)[None, :], t_final=t_final,
+        reference=reference, disturbances=[tuple(disturbances)], torque_limit=torque_limit,
+        fall_tilt=fall_tilt, integrator=integrator, step=step, rk4_substeps=rk4_substeps,
+        rtol=rtol, atol=atol, max_step=max_step, sensors=sensors, delay_steps=delay_steps,
+        seed=seed, record=True, parallel=False,
+    )
+    return batch.result(0)
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -743,8 +829,8 @@ class FastPlan:
         The compiled form of the controller designed for the design scenario.
     key : tuple
         What the scenarios of one batch share: model structure, sample period, duration,
-        reference, fall limit, torque limit, integrator and controller sizes (or, for
-        Lotfiani's controllers, the internal model's structure).
+        reference, fall limit, torque limit, integrator, and the controller's law with the
+        shapes of its records (for Lotfiani's controllers: the internal model's structure).
     """
 
     plant: Any
@@ -761,9 +847,8 @@ class FastPlan:
         numba's disk cache); False: the first run compiles it (tens of seconds)."""
         from ballbot.fastsim.compiled import kernel_compiled
 
-        nominal = (self.controller.nominal_options if isinstance(self.controller, LotfianiForm)
-                   else None)
-        return kernel_compiled(self.plant.options, self.integrator, nominal=nominal)
+        law = controller_law(self.controller)[0]
+        return kernel_compiled(self.plant.options, law, self.integrator)
 
 
 def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
@@ -809,10 +894,10 @@ def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
     except (BallbotInputError, TypeError) as exc:
         raise NotCompiled(" ".join(str(exc).split())) from None
     plant = make_plant(scenario.robot, scenario.model)
-    sizes = (("lotfiani", lti.nominal_options) if isinstance(lti, LotfianiForm)
-             else (lti.n_c, lti.n_u, lti.n_y))
+    law = controller_law(lti)[0]
     key = (plant.options, lti.dt, scenario.duration, repr(scenario.reference),
-           scenario.fall_tilt, effective_torque_limit(scenario), scenario.integrator, *sizes)
+           scenario.fall_tilt, effective_torque_limit(scenario), scenario.integrator, law.name,
+           law.digest, law.shapes())
     return FastPlan(plant=plant, controller=lti, key=key)
 
 
@@ -844,16 +929,14 @@ def simulate_scenario_fast(scenario: Any, design: Any = None,
 
 
 # --------------------------------------------------------------------------- sweeps
-def sweep_backend(cases: Sequence[Any]) -> list[Any]:
+def sweep_backend(cases: Sequence[Any], reference: Callable[[Any], Any]) -> list[Any]:
     """A simulation backend for :mod:`ballbot.sweep` (``--backend fast``).
 
     The cases the compiled loop runs (:func:`fast_plan`) are grouped by their plan's key and
-    run as batches; every other case runs in the reference simulator
-    (:func:`ballbot.sweep.executor.simulate_case`). Returns one ``SimResult`` (or
-    the exception raised for it) per case, in order.
+    run as batches; every other case runs in ``reference`` (the sweep's reference simulator,
+    ``reference(case) -> SimResult``). Returns one ``SimResult`` (or the exception raised for
+    it) per case, in order.
     """
-    from ballbot.sweep.executor import simulate_case
-
     out: list[Any] = [None] * len(cases)
     batches: dict[tuple[Any, ...], list[tuple[int, FastPlan]]] = {}
     for i, case in enumerate(cases):
@@ -865,7 +948,7 @@ def sweep_backend(cases: Sequence[Any]) -> list[Any]:
             batches.setdefault(plan.key, []).append((i, plan))
         except Exception:  # not for the fast path: the reference simulator runs it
             try:
-                out[i] = simulate_case(case)
+                out[i] = reference(case)
             except Exception as exc:  # recorded per run
                 out[i] = exc
     for items in batches.values():

@@ -2,16 +2,14 @@
 
 A linear controller's one definition is the LTI law of :mod:`ballbot.controllers.lti` on its
 linear form (:class:`~ballbot.controllers.lti.LinearController`). This module hands the form to
-the compiled loop: :func:`to_linear_controller` finds the form of a controller (or of a design),
-:func:`kernel_arrays` lays its matrices out as the kernel's arrays.
+the compiled loop: :func:`to_linear_controller` finds the form of a controller (or of a design);
+the compiled loop runs the LTI law on it (:func:`ballbot.controllers.lti.lti_law`).
 """
 
 from __future__ import annotations
 
 import math
 from typing import Any
-
-import numpy as np
 
 from ballbot.controllers.lti import (
     N_R,
@@ -21,7 +19,7 @@ from ballbot.controllers.lti import (
 )
 from ballbot.controllers.lti import to_linear_controller as _form_of
 
-__all__ = ["N_R", "REFERENCE_STATE", "LinearController", "NotLinearError", "kernel_arrays",
+__all__ = ["N_R", "REFERENCE_STATE", "LinearController", "NotLinearError",
            "to_linear_controller"]
 
 
@@ -69,21 +67,3 @@ def to_linear_controller(controller_or_design: Any, robot: Any = None, *,
     """
     ctrl = _design_controller(controller_or_design, robot, torque_limit)
     return _form_of(controller_or_design if ctrl is None else ctrl)
-
-
-def kernel_arrays(lc: LinearController) -> dict[str, np.ndarray]:
-    """The matrices as float arrays for the compiled loop (``c_flags``: int64 (3,))."""
-    aw = lc.anti_windup
-    return {
-        "c_ad": np.ascontiguousarray(lc.A_delta),
-        "c_b": np.ascontiguousarray(lc.B),
-        "c_c": np.ascontiguousarray(lc.C),
-        "c_d": np.ascontiguousarray(lc.D),
-        "c_u0": np.ascontiguousarray(lc.u0),
-        "c_umax": np.ascontiguousarray(lc.u_max),
-        "c_aw": np.ascontiguousarray(np.zeros((lc.n_u, lc.n_c)) if aw is None else aw),
-        "c_xc0": np.ascontiguousarray(lc.xc0),
-        "c_x0": np.ascontiguousarray(lc.X0),
-        "c_flags": np.array([aw is not None, lc.wrap_yaw, lc.yaw_frame], dtype=np.int64),
-        "c_pair": lc.pair_table(),
-    }

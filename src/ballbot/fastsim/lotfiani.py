@@ -3,8 +3,9 @@
 :class:`~ballbot.controllers.lotfiani.LotfianiController` is nonlinear (a fuzzy planner, a
 sliding-mode or computed-torque law and the partial feedback linearisation of eq. 17 on the
 controller's internal model), so it has no LTI form (:mod:`ballbot.fastsim.linear_controller`).
-The compiled loop runs it instead with a kernel variant (``CONTROLLER = 1`` in the kernel
-module) whose ``lotfiani_update`` is the same step in scalar code: it evaluates the nominal
+The compiled loop runs it instead with a kernel variant of its own
+(:func:`ballbot.fastsim.compiled.lotfiani_kernel_law`: ``kernel/lotfiani_legacy.py`` as the
+kernel's law) whose ``lotfiani_update`` is the same step in scalar code: it evaluates the nominal
 model's generated ``mass_matrix``, ``forcing`` and ``drive_jacobian`` (printed into the kernel
 from the nominal robot's model module) with the nominal robot's parameters, and solves the two
 small systems of :func:`~ballbot.controllers.lotfiani.partial_feedback_linearization` by

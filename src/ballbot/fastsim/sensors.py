@@ -1,7 +1,7 @@
 """Sensor models and computation delay in the compiled loop: what is prepared in Python.
 
-The compiled loop (``_kernel_template.py``, section *sensors and delay*) has the real-robot
-effects of :func:`ballbot.simulation.simulate` except the actuator models:
+The compiled loop (``kernel/hardware.py``) has the real-robot effects of
+:func:`ballbot.simulation.simulate` except the actuator models:
 
 * the wheel angles, integrated with the plant (the ODE state augmented by one state per
   wheel, ``d(angle_i)/dt = psi_dot_i``, zero at t = 0; with RK45 they are part of the
@@ -19,9 +19,6 @@ in which the reference draws it: per sample ``normal(0, s_angle, 3)`` then ``nor
 ``loc + scale * standard_normal()`` on the same stream, so one ``standard_normal((S, k))`` gives
 the same numbers; the kernel reads them as arrays. A Generator passed in is left in the state
 the reference leaves it in (its draws for the samples the run really took).
-
-This module also prints the model's ``drive_jacobian`` for the kernel (the wheel speeds
-``W A(q) q_dot`` of :meth:`ballbot.models.threed.Ballbot3D.wheel_speeds`).
 """
 
 from __future__ import annotations
@@ -44,20 +41,10 @@ from ballbot.sensors import (
     make_rng,
 )
 
-# Columns of the kernel's per-run tables (H_* and R_* of the template).
+# Columns of the kernel's per-run tables (H_* and R_* of kernel/hardware.py).
 _H_AUG, _H_SENS, _H_PLANAR, _H_EXACT, _H_MDELAY, _H_CDELAY, _H_NA, _H_NR, _H_COUNTS = range(9)
 _R_ABIAS, _R_RBIAS, _R_Q, _R_DT, _R_RADIUS = 0, 3, 6, 7, 8
 _N_INT = _N_REAL = 9
-
-
-def drive_jacobian_source(module_text: str, jit_line: str) -> str:
-    """numba source of the generated module's ``drive_jacobian(x, p)`` (a homogeneous tuple).
-
-    :func:`ballbot.fastsim.compiled.tuple_function_source` of it.
-    """
-    from ballbot.fastsim.compiled import tuple_function_source
-
-    return tuple_function_source(module_text, "drive_jacobian", jit_line)
 
 
 def _per_run(value: Any, n: int, what: str) -> list[Any]:
@@ -122,9 +109,20 @@ class Hardware:
         """Columns of the recorded signal rows: measurement, 4 per wheel, limit flag."""
         return len(STATE) + 4 * self.n_u + 1
 
-    def kernel_tables(self, o_sig: np.ndarray, o_nsamp: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The ``hw`` tuple of the kernel."""
-        return (self.h_int, self.h_real, self.h_J, self.h_noise, o_sig, o_nsamp)
+    def kernel_tables(self, n_samples: np.ndarray) -> Any:
+        """The kernel's ``hw`` (a :class:`ballbot.fastsim.layouts.Hardware`), or None when no run
+        has sensors or a delay (the kernel variant without that code).
+
+        Parameters
+        ----------
+        n_samples : ndarray of int, shape (N,)
+            Written by the kernel: the controller samples each run took.
+        """
+        from ballbot.fastsim.layouts import Hardware as HardwareTables
+
+        if not self.on:
+            return None
+        return HardwareTables(self.h_int, self.h_real, self.h_J, self.h_noise, n_samples)
 
     def finish(self, n_samples: np.ndarray) -> None:
         """Leave each Generator given as a seed where the reference leaves it.
@@ -147,7 +145,7 @@ class Hardware:
         i : int
             Run.
         rows : ndarray, shape (n_rows, n_signals)
-            Its rows of the kernel's ``o_sig``.
+            Its recorded rows of the hardware signals (``Record.hw``).
         """
         if not self.aug[i]:
             return {}, {}
@@ -260,4 +258,4 @@ def _draw_noise(hw: Hardware, i: int, model: SensorModel, rng: np.random.Generat
             col += 3
 
 
-__all__ = ["Hardware", "drive_jacobian_source", "prepare_hardware"]
+__all__ = ["Hardware", "prepare_hardware"]

@@ -66,7 +66,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -308,7 +308,7 @@ def simulate(
             hw.record(stop.x, repeat=True)
         rec.append(stop.t, stop.x[:n_x], u, u_cmd, reference.sample(stop.t), None)
 
-    reserved = _reserved_names(plant)
+    reserved = reserved_names(plant)
     extra_signals: dict[str, np.ndarray] = {}
     extra_units: dict[str, str] = {}
     if hw is not None:
@@ -703,7 +703,9 @@ def _fall_reason(x: np.ndarray, fall_tilt: float | None, t: float, where: str) -
             f"at t = {t:.6g} s")
 
 
-def _reserved_names(plant: Plant) -> set[str]:
+def reserved_names(plant: Plant) -> set[str]:
+    """Column names of a result that a controller signal may not take (time, tilt, references,
+    the plant's states and inputs, the commands)."""
     names = {"t", "tilt", *REFERENCE_NAMES}
     names.update(s.name for s in plant.state)
     for s in plant.inputs:
@@ -756,10 +758,22 @@ class _Recorder:
             keys.update(dict.fromkeys(row))
         arrays: dict[str, np.ndarray] = {}
         out_units: dict[str, str] = {}
-        for key in keys:
-            name = key
-            while name in reserved or name in arrays:
-                name = "ctrl_" + name
+        for key, name in controller_signal_names(keys, reserved).items():
             arrays[name] = np.array([row.get(key, math.nan) for row in self.signal_rows])
             out_units[name] = str(units.get(key, ""))
         return arrays, out_units
+
+
+def controller_signal_names(keys: Iterable[str], reserved: set[str]) -> dict[str, str]:
+    """The result's column name of each controller signal, in order: the signal's own name,
+    prefixed with ``ctrl_`` while it clashes with a reserved name (:func:`reserved_names`, the
+    hardware's signals) or an earlier signal's column."""
+    out: dict[str, str] = {}
+    taken: set[str] = set()
+    for key in keys:
+        name = key
+        while name in reserved or name in taken:
+            name = "ctrl_" + name
+        out[key] = name
+        taken.add(name)
+    return out

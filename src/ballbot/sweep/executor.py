@@ -18,13 +18,14 @@ the executor, the number of workers, the chunking or the order in which runs fin
 Simulation backends
 -------------------
 :func:`evaluate_runs` simulates a chunk through a *backend*: a function
-``(cases: Sequence[RunCase]) -> list[SimResult | BaseException]``. ``"reference"`` runs
-:func:`ballbot.scenarios.run_scenario` per case. A batch simulator registers itself with
-:func:`register_backend` and then receives whole chunks, to run them at once: ``"fast"``
-(:mod:`ballbot.fastsim`) runs the cases it can in the compiled loop and the others through
-``"reference"``. :func:`run_sweep`'s default, ``"auto"``, is the backend already recorded in the
-results folder when resuming (a folder never mixes backends: their results agree to rounding,
-not bit for bit), else ``"fast"`` when numba can be imported, else ``"reference"``.
+``(cases: Sequence[RunCase]) -> list[SimResult | BaseException]``, found by name in a table.
+``"reference"`` runs :func:`ballbot.scenarios.run_scenario` per case; ``"fast"``
+(:func:`ballbot.fastsim.batch.sweep_backend`, imported when first used) receives whole chunks
+and runs the cases it can in the compiled loop, the others through ``"reference"``. Further
+backends can be added with :func:`register_backend`. :func:`run_sweep`'s default, ``"auto"``,
+is the backend already recorded in the results folder when resuming (a folder never mixes
+backends: their results agree to rounding, not bit for bit), else ``"fast"`` when numba can
+be imported, else ``"reference"``.
 """
 
 from __future__ import annotations
@@ -69,19 +70,7 @@ def register_backend(name: str, backend: Backend) -> None:
 
 def backend_names() -> list[str]:
     """Names of the registered simulation backends."""
-    _load_optional_backends()
     return sorted(_BACKENDS)
-
-
-def _load_optional_backends() -> None:
-    """Import modules that register backends (the fast path)."""
-    if "fast" not in _BACKENDS:
-        try:
-            from ballbot.fastsim import register_sweep_backend
-        except ImportError:
-            return
-        # Explicit, so the backend is there even if ballbot.fastsim was imported earlier.
-        register_sweep_backend()
 
 
 def fast_available() -> bool:
@@ -130,8 +119,6 @@ def get_backend(name: str) -> Backend:
     """A backend by name (``"auto"`` resolved), or a one-line error listing the names."""
     if name == AUTO:
         name = resolve_backend(name)
-    if name not in _BACKENDS:
-        _load_optional_backends()
     try:
         return _BACKENDS[name]
     except KeyError:
@@ -164,7 +151,15 @@ def _reference_backend(cases: Sequence[RunCase]) -> list[Any]:
     return out
 
 
+def _fast_backend(cases: Sequence[RunCase]) -> list[Any]:
+    """The compiled loop (numba) for the cases it can run, the reference simulator for the rest."""
+    from ballbot.fastsim.batch import sweep_backend
+
+    return sweep_backend(cases, simulate_case)
+
+
 register_backend("reference", _reference_backend)
+register_backend("fast", _fast_backend)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,109 @@
+"""What the generator prints into the kernel module (stubs: the interface the other files use).
+
+Not part of the kernel: :mod:`ballbot.fastsim.compiled` prints these names for one model
+structure and one controller law, before the template files.
+
+* the status codes, one per entry of :data:`ballbot.simulation.grid.STATUSES`;
+* the model block (:mod:`ballbot.fastsim.model_source`): the sizes, the state indices, the
+  model's generated equations as ``rhs_one`` (one rollout), ``rk4_step_one`` (a whole RK4 step,
+  scheduled), ``rhs_lanes`` (``LANES`` rollouts, vectorised), ``prepare_parameters``,
+  ``external_jacobians`` and ``drive_jacobian``;
+* the law block (:mod:`ballbot.targets.numba_source`): the controller's law printed from its one
+  definition, its record classes, and the names the loops call, ``law_reset``, ``law_step`` and
+  ``law_signals_out``.
+"""
+
+from numba import njit
+
+OK, FELL, DIVERGED, FAILED = range(4)
+
+N_Q = 5
+N_X = 10
+N_P = 24
+N_PX = 24
+N_Y = 10
+LANES = 16
+W_ROWS = 1
+I_X, I_Y, I_PHI, I_THETA, I_PSI, I_XD, I_YD, I_PSID = 0, 1, 2, 3, 4, 5, 6, 9
+# only in the kernel variant of Lotfiani's controllers (kernel/lotfiani_legacy.py)
+I_PHID, I_THETAD = 7, 8
+LF_LAW, LF_K_P, LF_K_V, LF_LAMBDA, LF_ETA, LF_BOUNDARY_LAYER, LF_ERROR_SCALE = range(7)
+LF_RATE_SCALE, LF_BALL_RADIUS, LF_TORQUE_LIMIT, LF_PEAKS = range(7, 11)
+
+
+@njit
+def rhs_one(x, T, Q, p, dx):
+    """dx = f(x, T, Q, p) for one rollout (all arrays contiguous float64)."""
+    raise NotImplementedError
+
+
+@njit
+def rk4_step_one(x, T, Q, p, h, hh, h6, xn):
+    """xn = one RK4 step of length h from x for one rollout, T and Q the same at all stages.
+
+    hh = 0.5 * h and h6 = h / 6.0; the arithmetic of the four rhs_one calls and the
+    combinations of run_block_rk4, printed as one scheduled straight line (bitwise the same).
+    """
+    raise NotImplementedError
+
+
+@njit
+def rhs_lanes(x, T, Q, p, dx, W):
+    """The same for LANES rollouts, lane-minor; W is scratch of W_ROWS * LANES floats."""
+    raise NotImplementedError
+
+
+@njit
+def prepare_parameters(p, px):
+    """px = [p, the model's parameter-only subexpressions] (N_PX entries)."""
+    raise NotImplementedError
+
+
+@njit
+def external_jacobians(x, p):
+    """(J0, J1, Jw), each 3 x N_Q row-major, flattened into one tuple."""
+    raise NotImplementedError
+
+
+@njit
+def drive_jacobian(x, p):
+    """A = d omega_rel / d q_dot, 3 x N_Q row-major, as a tuple of floats (wheel speeds)."""
+    raise NotImplementedError
+
+
+@njit
+def law_reset(params, state, row):
+    """The law's ``reset`` on row ``row`` of its parameter and state records."""
+    raise NotImplementedError
+
+
+@njit
+def law_step(params, state, work, y, r, u, signals, row):
+    """The law's ``step`` on row ``row`` of its records: measurement y, reference r, command u."""
+    raise NotImplementedError
+
+
+@njit
+def law_signals_out(signals, row, out):
+    """out = the entries of row ``row`` of the signal record, field by field, in order."""
+    raise NotImplementedError
+
+
+# only in the kernel variant of Lotfiani's controllers (kernel/lotfiani_legacy.py): the
+# controller's internal (nominal) model, evaluated with lfp = [p (N_P), W^T, P]
+@njit
+def nom_mass_matrix(x, p):
+    """Lower triangle of the nominal model's M (5 x 5), row by row, as floats."""
+    raise NotImplementedError
+
+
+@njit
+def nom_forcing(x, T, p):
+    """The nominal model's F(x, T) (5), as floats."""
+    raise NotImplementedError
+
+
+@njit
+def nom_drive_jacobian(x, p):
+    """The nominal model's A = d omega_rel / d q_dot, 3 x 5 row-major, as floats."""
+    raise NotImplementedError

@@ -1,0 +1,488 @@
+"""The entry points: a block of rollouts with fixed-step RK4, one rollout with RK45.
+
+Both sample the controller at every interval start of the time grid (``grid``, from
+:mod:`ballbot.simulation.grid`), hold its clipped torques over the interval's segments and stop a
+run as :func:`ballbot.simulation.simulate` does (fell, diverged, failed). Their arguments are
+the named layouts of :mod:`ballbot.fastsim.layouts`: ``grid`` (Grid), ``plant`` (Runs),
+``dist`` (Disturbances), ``law`` (Law), ``out`` (Outcome), ``rec`` (Record) and ``hw``
+(Hardware, or None: no run has sensors, wheel angles or a delay). Per-run data are read through
+the block's ``runs`` (run of each lane); the law's rows are ``row0 + lane``.
+
+Compile-time variants. numba compiles one version of a function per argument types and prunes
+the branches that test an argument against None, so ``hw=None`` compiles none of the hardware
+code, and ``lane_scratch=None`` (a lone rollout, L = 1) none of the vectorised lanes' code: the
+first call compiles only what it runs.
+"""
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ballbot.fastsim.kernel.common import _JIT_ENTRY, _cos_product, _tilt_bound
+from ballbot.fastsim.kernel.controller import _controller_reset, _controller_sample, _record
+from ballbot.fastsim.kernel.crossing import _crossing
+from ballbot.fastsim.kernel.generated import (
+    DIVERGED,
+    FAILED,
+    FELL,
+    I_PHI,
+    I_THETA,
+    LANES,
+    N_PX,
+    N_Q,
+    N_X,
+    N_Y,
+    OK,
+    prepare_parameters,
+    rhs_lanes,
+    rhs_one,
+    rk4_step_one,
+)
+from ballbot.fastsim.kernel.hardware import (
+    H_AUG,
+    _hw_alloc,
+    _hw_apply,
+    _hw_measure,
+    _hw_record,
+    _rk4_wheels,
+    _wheel_lanes,
+    _wheel_speeds,
+)
+from ballbot.fastsim.kernel.rk4 import _lane_forces, _rk4_one
+from ballbot.fastsim.kernel.rk45 import _rk45_segment
+from ballbot.fastsim.layouts import Active, Rk45Work, StepContext
+
+
+# --------------------------------------------------------------------------- fixed-step RK4
+@njit(**_JIT_ENTRY)
+def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out, rec, hw):
+    """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
+
+    ``lane_scratch``: None for a lone rollout (L = 1, run ``runs[0]``), else the
+    ``W_ROWS * LANES`` scratch of ``rhs_lanes`` for a block of L = LANES lanes.
+    """
+    L = 1 if lane_scratch is None else LANES
+    n_x = N_X
+    n_u = plant.wheels.shape[2]
+    n_dmax = dist.start.shape[1]
+    x = np.zeros(n_x * L)
+    xn = np.empty(n_x * L)
+    xt = np.empty(n_x * L)
+    ks = np.empty((4, n_x * L))   # the RK4 stages
+    p = np.empty(N_PX * L)
+    T = np.zeros(3 * L)
+    Q = np.zeros(N_Q * L)
+    xs = np.empty((L, n_x))       # each lane's own state (kept when the lane stops)
+    u_ctl = np.zeros((L, n_u))
+    u_app = np.zeros((L, n_u))
+    alive = np.zeros(L, dtype=np.bool_)
+    status = np.zeros(L, dtype=np.int64)
+    t_end = np.zeros(L)
+    cmin = np.zeros(L)
+    tbound = np.zeros(L)
+    pxl = np.empty((L, N_PX))
+    umax = np.zeros(L)
+    nsteps = np.zeros(L, dtype=np.int64)
+    nrows = np.zeros(L, dtype=np.int64)
+    last_t = np.zeros(L)
+    act = np.zeros((L, max(n_dmax, 1)), dtype=np.bool_)
+    lane_dist = np.zeros(L, dtype=np.bool_)
+    x1 = np.empty(n_x)
+    q1 = np.empty(N_Q)
+    t1 = np.empty(3)
+    scratch = np.empty((6, n_x))
+    aug = np.zeros(L, dtype=np.bool_)
+    if hw is not None:
+        mem = _hw_alloc(L, n_u, runs, hw)
+    n_alive = 0
+    for j in range(L):
+        r = runs[j]
+        last_t[j] = -np.inf
+        if hw is not None:
+            aug[j] = hw.flags[r, H_AUG] != 0
+        prepare_parameters(plant.params[r], pxl[j])
+        for i in range(N_PX):
+            p[i * L + j] = pxl[j, i]
+        for i in range(n_x):
+            xs[j, i] = plant.x0[r, i]
+            x[i * L + j] = plant.x0[r, i]
+        cmin[j] = _cos_product(xs[j, I_PHI], xs[j, I_THETA])
+        tbound[j] = _tilt_bound(cmin[j], plant.cos_fall[r])
+        alive[j] = True
+        n_alive += 1
+        _controller_reset(law, row0 + j)
+        if cmin[j] - plant.cos_fall[r] < 0.0:
+            # Already beyond the limit: one controller sample, then stop (as simulate).
+            yv = xs[j, :N_Y]
+            if hw is not None and aug[j]:
+                _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
+                            hw, mem)
+                yv = mem.meas[j]
+            ok = _controller_sample(law, row0 + j, yv, grid.refs[i0], u_ctl[j])
+            for i in range(n_u):
+                u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i]) \
+                    if ok else 0.0
+            if hw is not None and aug[j]:
+                _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
+            if rec.on:
+                _record(rec, r, nrows[j], 0.0, xs[j], u_app[j], u_ctl[j], law, row0 + j)
+                if hw is not None and aug[j]:
+                    _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+            nrows[j] = 1
+            last_t[j] = 0.0
+            status[j] = FELL
+            t_end[j] = 0.0
+            alive[j] = False
+            n_alive -= 1
+            for i in range(n_x):
+                x[i * L + j] = 0.0
+    for k in range(i0, i1):
+        if n_alive == 0:
+            break
+        t_k = grid.it0[k]
+        for j in range(L):
+            if not alive[j]:
+                continue
+            r = runs[j]
+            yv = xs[j, :N_Y]
+            if hw is not None and aug[j]:
+                _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
+                            hw, mem)
+                yv = mem.meas[j]
+            ok = _controller_sample(law, row0 + j, yv, grid.refs[k], u_ctl[j])
+            if not ok:
+                if rec.on:
+                    _record(rec, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], law, row0 + j)
+                    if hw is not None and aug[j]:
+                        _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+                nrows[j] += 1
+                last_t[j] = t_k
+                status[j] = FAILED
+                t_end[j] = t_k
+                alive[j] = False
+                n_alive -= 1
+                for i in range(n_x):
+                    x[i * L + j] = 0.0
+                continue
+            for i in range(n_u):
+                u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i])
+            if hw is not None and aug[j]:
+                _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
+            for i in range(n_u):
+                umax[j] = max(umax[j], abs(u_app[j, i]))
+            for a in range(3):
+                acc = 0.0
+                for i in range(n_u):
+                    acc += plant.wheels[r, a, i] * u_app[j, i]
+                T[a * L + j] = acc
+            if rec.on:
+                _record(rec, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], law, row0 + j)
+                if hw is not None and aug[j]:
+                    _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+            nrows[j] += 1
+            last_t[j] = t_k
+        for g in range(grid.iseg0[k], grid.iseg1[k]):
+            if n_alive == 0:
+                break
+            s0 = grid.st0[g]
+            s1 = grid.st1[g]
+            n_sub = grid.sn[g]
+            mid = 0.5 * (s0 + s1)
+            has_d = False
+            for j in range(L):
+                r = runs[j]
+                lane_dist[j] = False
+                for m in range(N_Q):
+                    Q[m * L + j] = 0.0
+                for d in range(dist.n[r]):
+                    act[j, d] = alive[j] and (dist.start[r, d] <= mid) and (mid < dist.end[r, d])
+                    if act[j, d]:
+                        lane_dist[j] = True
+                        has_d = True
+            h = (s1 - s0) / n_sub
+            for s in range(n_sub):
+                if n_alive == 0:
+                    break
+                t = s0 + s * h
+                h_i = (s1 - t) if s == n_sub - 1 else h
+                hh = 0.5 * h_i
+                h6 = h_i / 6.0
+                if lane_scratch is None and hw is None and not has_d:
+                    # The four stages as one scheduled straight line: the mass matrix and
+                    # factorisation of a stage overlap the stage before (fastsim/schedule.py).
+                    rk4_step_one(x, T, Q, p, h_i, hh, h6, xn)
+                else:
+                    for st in range(4):  # the stages: k_st = f(x + c_st k_{st-1}), c = h/2, h/2, h
+                        xin = x if st == 0 else xt
+                        k_st = ks[st]
+                        if has_d:
+                            _lane_forces(L, xin, lane_dist, runs, plant.params, dist, act, x1, q1,
+                                         Q)
+                        if hw is not None:
+                            _wheel_lanes(L, xin, aug, alive, runs, plant.params, plant.wheels, x1,
+                                         mem.wk[st])
+                        if lane_scratch is None:
+                            rhs_one(xin, T, Q, p, k_st)
+                        else:
+                            rhs_lanes(xin, T, Q, p, k_st, lane_scratch)
+                        if st < 3:
+                            c = h_i if st == 2 else hh
+                            if lane_scratch is None:  # a fixed trip count: unrolled
+                                for i in range(N_X):
+                                    xt[i] = x[i] + c * k_st[i]
+                            else:
+                                for i in range(n_x * L):
+                                    xt[i] = x[i] + c * k_st[i]
+                    k1, k2, k3, k4 = ks[0], ks[1], ks[2], ks[3]
+                    if lane_scratch is None:  # a fixed trip count: unrolled
+                        for i in range(N_X):
+                            xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                    else:
+                        for i in range(n_x * L):
+                            xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                if hw is not None:
+                    for j in range(L):
+                        if aug[j]:
+                            for i in range(n_u):
+                                mem.zwn[j, i] = mem.zw[j, i] + h6 * (
+                                    mem.wk[0, j, i] + 2.0 * mem.wk[1, j, i]
+                                    + 2.0 * mem.wk[2, j, i] + mem.wk[3, j, i])
+                for j in range(L):
+                    if not alive[j]:
+                        continue
+                    r = runs[j]
+                    acc = 0.0
+                    for i in range(n_x):
+                        acc += xn[i * L + j]
+                    finite = math.isfinite(acc)
+                    if not finite:  # the sum may overflow: look at each entry
+                        finite = True
+                        for i in range(n_x):
+                            if not math.isfinite(xn[i * L + j]):
+                                finite = False
+                    if hw is not None and aug[j]:  # the reference checks its augmented state
+                        for i in range(n_u):
+                            if not math.isfinite(mem.zwn[j, i]):
+                                finite = False
+                    if not finite:
+                        status[j] = DIVERGED
+                        t_end[j] = t
+                        alive[j] = False
+                        n_alive -= 1
+                        for i in range(n_x):
+                            x[i * L + j] = 0.0
+                        continue
+                    # tilt <= |phi| + |theta| (triangle inequality on the sphere): below the
+                    # bound the step can neither fall nor raise the peak tilt.
+                    ap = abs(xn[I_PHI * L + j]) + abs(xn[I_THETA * L + j])
+                    if ap >= tbound[j]:
+                        cp = _cos_product(xn[I_PHI * L + j], xn[I_THETA * L + j])
+                        if cp - plant.cos_fall[r] < 0.0:
+                            for i in range(n_x):
+                                x1[i] = xs[j, i]
+                            for a in range(3):
+                                t1[a] = T[a * L + j]
+                            for m in range(N_Q):
+                                q1[m] = 0.0
+                            a_j = Active(plant.cos_fall[r:r + 1], lane_dist[j], dist.n[r], act[j],
+                                         dist.force[r], dist.height[r], dist.torque[r])
+                            sc = _crossing(0.0, h_i,
+                                           StepContext(x1, t1, pxl[j], q1, a_j, scratch), None)
+                            if sc < h_i:
+                                _rk4_one(x1, sc, t1, pxl[j], q1, a_j, scratch, xs[j])
+                                if hw is not None and aug[j]:
+                                    _rk4_wheels(x1, sc, plant.params[r], plant.wheels[r],
+                                                scratch, mem.zw[j])
+                            else:
+                                for i in range(n_x):
+                                    xs[j, i] = xn[i * L + j]
+                                if hw is not None and aug[j]:
+                                    for i in range(n_u):
+                                        mem.zw[j, i] = mem.zwn[j, i]
+                            cmin[j] = min(cmin[j], _cos_product(xs[j, I_PHI], xs[j, I_THETA]))
+                            nsteps[j] += 1
+                            status[j] = FELL
+                            t_end[j] = t + sc
+                            alive[j] = False
+                            n_alive -= 1
+                            for i in range(n_x):
+                                x[i * L + j] = 0.0
+                            continue
+                        if cp < cmin[j]:
+                            cmin[j] = cp
+                            tbound[j] = _tilt_bound(cmin[j], plant.cos_fall[r])
+                    for i in range(n_x):
+                        v = xn[i * L + j]
+                        xs[j, i] = v
+                        x[i * L + j] = v
+                    if hw is not None and aug[j]:
+                        for i in range(n_u):
+                            mem.zw[j, i] = mem.zwn[j, i]
+                    nsteps[j] += 1
+    t_final = grid.it1[i1 - 1]
+    for j in range(L):
+        r = runs[j]
+        if alive[j]:
+            status[j] = OK
+            t_end[j] = t_final
+        if t_end[j] > last_t[j]:
+            if rec.on:
+                _record(rec, r, nrows[j], t_end[j], xs[j], u_app[j], u_ctl[j], law, row0 + j)
+                if hw is not None and aug[j]:
+                    _wheel_speeds(xs[j], plant.params[r], plant.wheels[r], mem.true_speeds[j])
+                    _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+            nrows[j] += 1
+        if hw is not None and aug[j]:
+            hw.n_samples[r] = mem.samples[j]
+        out.status[r] = status[j]
+        out.t_end[r] = t_end[j]
+        for i in range(n_x):
+            out.x_end[r, i] = xs[j, i]
+        out.cos_min[r] = cmin[j]
+        out.torque_max[r] = umax[j]
+        out.n_steps[r] = nsteps[j]
+        out.n_rows[r] = nrows[j]
+
+
+# --------------------------------------------------------------------------- RK45 (per run)
+@njit(**_JIT_ENTRY)
+def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
+    """One rollout (run r, law row ``row``) with the error-controlled Dormand-Prince integrator
+    (``tol``: an Rk45).
+
+    With wheel angles (``hw``) they are the last entries of the integrated state y, as in the
+    reference's augmented ODE.
+    """
+    n_x = N_X
+    n_u = plant.wheels.shape[2]
+    aug = False
+    if hw is not None:
+        aug = hw.flags[r, H_AUG] != 0
+        mem = _hw_alloc(1, n_u, np.full(1, r), hw)
+    n_z = n_x + n_u if aug else n_x
+    y2 = np.zeros((1, n_z))
+    for i in range(n_x):
+        y2[0, i] = plant.x0[r, i]
+    y = y2[0]
+    zw = y[n_x:]
+    uc2 = np.zeros((2, n_u))
+    u_ctl = uc2[0]
+    u_app = uc2[1]
+    T1 = np.zeros(3)
+    qbuf = np.zeros(N_Q)
+    work = Rk45Work(np.empty((8, n_z)), np.empty(n_z), np.empty(n_z), np.empty(2 + 8 * n_z),
+                    np.empty((6, n_z)))
+    act = np.zeros(max(dist.start.shape[1], 1), dtype=np.bool_)
+    px = np.empty(N_PX + (3 * n_u if aug else 0))
+    prepare_parameters(plant.params[r], px)
+    if aug:
+        for a in range(3):
+            for i in range(n_u):
+                px[N_PX + a * n_u + i] = plant.wheels[r, a, i]
+    status = OK
+    t_end = grid.it1[i1 - 1]
+    cmin = _cos_product(y[I_PHI], y[I_THETA])
+    cm = np.array([cmin])
+    umax = 0.0
+    nsteps = 0
+    nrows = 0
+    last_t = -np.inf
+    h_hint = -1.0
+    stopped = False
+    _controller_reset(law, row)
+    if cmin - plant.cos_fall[r] < 0.0:
+        yv = y2[0, :N_Y]
+        if hw is not None and aug:
+            _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            yv = mem.meas[0]
+        ok = _controller_sample(law, row, yv, grid.refs[i0], u_ctl)
+        for i in range(n_u):
+            u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i]) if ok else 0.0
+        if hw is not None and aug:
+            _hw_apply(0, r, u_ctl, u_app, hw, mem)
+        if rec.on:
+            _record(rec, r, 0, 0.0, y, u_app, u_ctl, law, row)
+            if hw is not None and aug:
+                _hw_record(rec, r, 0, 0, zw, mem.true_speeds[0], mem)
+        nrows = 1
+        last_t = 0.0
+        status = FELL
+        t_end = 0.0
+        stopped = True
+    for k in range(i0, i1):
+        if stopped:
+            break
+        t_k = grid.it0[k]
+        yv = y2[0, :N_Y]
+        if hw is not None and aug:
+            _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            yv = mem.meas[0]
+        ok = _controller_sample(law, row, yv, grid.refs[k], u_ctl)
+        if not ok:
+            if rec.on:
+                _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
+                if hw is not None and aug:
+                    _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+            nrows += 1
+            last_t = t_k
+            status = FAILED
+            t_end = t_k
+            break
+        for i in range(n_u):
+            u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i])
+        if hw is not None and aug:
+            _hw_apply(0, r, u_ctl, u_app, hw, mem)
+        for i in range(n_u):
+            umax = max(umax, abs(u_app[i]))
+        if rec.on:
+            _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
+            if hw is not None and aug:
+                _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+        nrows += 1
+        last_t = t_k
+        for a in range(3):
+            acc = 0.0
+            for i in range(n_u):
+                acc += plant.wheels[r, a, i] * u_app[i]
+            T1[a] = acc
+        for g in range(grid.iseg0[k], grid.iseg1[k]):
+            s0 = grid.st0[g]
+            s1 = grid.st1[g]
+            mid = 0.5 * (s0 + s1)
+            has_d = False
+            for d in range(dist.n[r]):
+                act[d] = (dist.start[r, d] <= mid) and (mid < dist.end[r, d])
+                has_d = has_d or act[d]
+            for m in range(N_Q):
+                qbuf[m] = 0.0
+            a_r = Active(plant.cos_fall[r:r + 1], has_d, dist.n[r], act, dist.force[r],
+                         dist.height[r], dist.torque[r])
+            st, ts, h_hint, ns = _rk45_segment(s0, s1, y, h_hint, tol, T1, px, a_r, qbuf, work,
+                                               cm)
+            nsteps += ns
+            if st != OK:
+                status = st
+                t_end = ts
+                stopped = True
+                break
+    cmin = cm[0]
+    if status == FELL:
+        cmin = min(cmin, _cos_product(y[I_PHI], y[I_THETA]))
+    if t_end > last_t:
+        if rec.on:
+            _record(rec, r, nrows, t_end, y, u_app, u_ctl, law, row)
+            if hw is not None and aug:
+                _wheel_speeds(y, plant.params[r], plant.wheels[r], mem.true_speeds[0])
+                _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+        nrows += 1
+    if hw is not None and aug:
+        hw.n_samples[r] = mem.samples[0]
+    out.status[r] = status
+    out.t_end[r] = t_end
+    for i in range(n_x):
+        out.x_end[r, i] = y[i]
+    out.cos_min[r] = cmin
+    out.torque_max[r] = umax
+    out.n_steps[r] = nsteps
+    out.n_rows[r] = nrows

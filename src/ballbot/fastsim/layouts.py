@@ -1,0 +1,84 @@
+"""The named layouts of the compiled loop: what the Python side hands the kernel, by name.
+
+The kernel's entry points (``run_block_rk4``, ``run_one_rk45``, :mod:`ballbot.fastsim.kernel`)
+take a few of these named tuples instead of long positional argument lists; numba compiles a
+named tuple as a static structure (its fields read by name, no cost at run time). Arrays are
+C-contiguous; "per run" arrays have the run as their first axis, ``N`` runs in all.
+
+The classes live in this importable module (and not in the generated kernel module) so that
+numba's on-disk cache can name them: a compiled signature refers to its argument types by
+module and name.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+Grid = namedtuple("Grid", ["it0", "it1", "iseg0", "iseg1", "st0", "st1", "sn", "refs"])
+"""The time grids of a batch (:class:`ballbot.simulation.grid.TimeGrid` of each group of runs,
+concatenated): interval bounds ``it0``, ``it1`` [s], each interval's segments
+``iseg0[k]:iseg1[k]``, segment bounds ``st0``, ``st1`` [s] and RK4 steps ``sn``, and the
+reference sampled at every interval start, ``refs`` (n_intervals, 6)."""
+
+Runs = namedtuple("Runs", ["x0", "params", "wheels", "limit", "cos_fall"])
+"""Per run: initial state ``x0`` (N, n_x), the model's parameter vector ``params`` (N, N_P),
+the drive's ``W^T`` ``wheels`` (N, 3, n_u) (body angular velocity -> wheel speeds, transposed),
+the actuator torque ``limit`` [N m] (N, n_u) (``inf``: none) and ``cos_fall`` (N,), the cosine
+of the fall tilt (-2: no fall check)."""
+
+Disturbances = namedtuple("Disturbances", ["n", "start", "end", "force", "height", "torque"])
+"""Per run: the number ``n`` (N,) of its force and torque pulses, their ``start`` and ``end``
+times [s] (N, D), ``force`` [N] (N, D, 3) at ``height`` [m] (N, D) on the body axis, and
+``torque`` [N m] (N, D, 3)."""
+
+Outcome = namedtuple("Outcome", ["status", "t_end", "x_end", "cos_min", "torque_max", "n_steps",
+                                 "n_rows"])
+"""What the kernel writes per run: ``status`` (an index of
+:data:`ballbot.simulation.grid.STATUSES`), the end time ``t_end`` [s] and state ``x_end``, the
+least ``cos(tilt)`` over the steps, the largest applied torque [N m], the integration steps and
+the recorded rows."""
+
+Record = namedtuple("Record", ["on", "offset", "t", "x", "u", "u_cmd", "hw", "law"])
+"""The recorded rows (``on``: record at all). Run ``r``'s rows are ``[offset[r], row]`` of the
+arrays (``offset[r] < 0``: not recorded): time ``t`` [s], state ``x``, applied torques ``u`` and
+the controller's ``u_cmd`` [N m], the hardware's signals ``hw`` (see
+:mod:`ballbot.fastsim.sensors`) and the law's signals ``law`` (its signal record's entries in
+order, :func:`ballbot.law.definition.record_values`)."""
+
+Hardware = namedtuple("Hardware", ["flags", "real", "J", "noise", "n_samples"])
+"""The sensor models and delays of the runs (:mod:`ballbot.fastsim.sensors`): integer
+``flags`` (N, 9) and real settings ``real`` (N, 9), ``J`` = pinv(W) (N, 3, n_u), the IMU noise
+of every sample ``noise`` (N, S, 6), and the samples each run took, ``n_samples`` (N,) (written).
+Passed as None when no run has any (the kernel variant without them)."""
+
+Rk45 = namedtuple("Rk45", ["rtol", "atol", "max_step"])
+"""The error-controlled integrator's tolerances and largest step [s]."""
+
+Law = namedtuple("Law", ["params", "state", "work", "signals"])
+"""The controller's four records (:mod:`ballbot.law.layout`), one row per lane of every task,
+as the kernel module's own record classes (:func:`ballbot.fastsim.compiled.law_records`)."""
+
+Active = namedtuple("Active", ["cos_fall", "any", "n", "on", "force", "height", "torque"])
+"""Built in the kernel: one run's disturbances over a segment (``on``: which act) and its fall
+limit ``cos_fall`` (an array of one entry), for the derivative and the crossing search."""
+
+LaneMemory = namedtuple("LaneMemory", [
+    "zw", "zwn", "wk", "angles", "position", "encoder", "speeds", "true_speeds", "meas_ring",
+    "meas", "cmd_ring", "clip_ring", "limited", "samples"])
+"""Built in the kernel: per lane, the wheel angles now and after the step ``zw``, ``zwn``, the
+wheel speeds at the four RK4 stages ``wk``, the sensor estimator's last IMU ``angles``, its
+ball ``position``, ``encoder`` readings and wheel-speed estimates ``speeds``, the true wheel
+speeds at the last sample, the last measurements ``meas_ring`` and what the controller received
+``meas``, the last commands ``cmd_ring`` and their clip flags ``clip_ring``, the clip flag of
+the command held (``limited``) and the samples taken."""
+
+StepContext = namedtuple("StepContext", ["x", "T", "p", "q", "active", "scratch"])
+"""Built in the kernel: the integrator step a fall crossing is searched in. ``x`` the state at the
+step's start (RK4), ``T`` the drive torque on the ball, ``p`` the prepared parameters, ``q``
+scratch for the disturbance forces, ``active`` the run's Active disturbances and ``scratch``
+(6, n) work rows."""
+
+Rk45Work = namedtuple("Rk45Work", ["ks", "ynew", "tmp", "rk", "scratch"])
+"""Built in the kernel: the RK45 rollout's work arrays: the stages ``ks`` (8, n) (row 7: the
+derivative at the step's start), the new state, scratch, the step for the dense output ``rk``
+(``2 + 8 n``) and the crossing search's ``scratch`` (6, n)."""

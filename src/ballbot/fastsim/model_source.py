@@ -1,0 +1,306 @@
+"""The model block of the kernel module: the model's generated code printed for numba.
+
+:mod:`ballbot.fastsim.compiled` assembles the kernel module; this module prints its model part
+from the model's generated module (:func:`ballbot.models.threed.numeric_module`), parsed with
+:mod:`ast`:
+
+* ``rhs_one(x, T, Q, p, dx)``: the model's ``rhs``, writing into ``dx``, its statements printed
+  critical path first (:mod:`ballbot.fastsim.schedule`: the same arithmetic, bitwise the same
+  values);
+* ``rk4_step_one(x, T, Q, p, h, hh, h6, xn)``: one whole RK4 step of one rollout (four
+  evaluations and the combinations) as one scheduled straight line, so that the mass matrix and
+  factorisation of a stage overlap the stage before; the RK4 loop of a lone rollout without
+  active disturbances, wheel angles or sensors uses it (bitwise the four ``rhs_one`` calls);
+* ``rhs_lanes(x, T, Q, p, dx, W)``: the same statements for ``LANES`` rollouts at once,
+  lane-minor (``x[i * LANES + j]``), split into loops so that the arithmetic vectorises across
+  rollouts (AVX) while ``sin``, ``cos`` and ``tanh`` are evaluated per rollout by the same libm
+  calls as in ``rhs_one``: a lane computes bit for bit what ``rhs_one`` computes for it;
+* ``prepare_parameters``: the statements that depend on parameters only, computed once per
+  rollout and read like parameters;
+* ``external_jacobians(x, p)``: the Jacobians of a force and torque on the body
+  (disturbances), and ``drive_jacobian(x, p)`` (the wheel speeds ``W A(q) q_dot``).
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ballbot.models.threed import ModelOptions
+
+_ARRAYS = ("x", "T", "Q", "p")
+_LANE_CALLS = ("sin", "cos")      # arguments must be inputs: evaluated first, per lane
+_SCALAR_CALLS = ("tanh", "tan")   # any argument: evaluated per lane between two vector loops
+JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True)'
+"""The decorator line of the printed model functions that are called from Python too."""
+INNER_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, no_cpython_wrapper=True)'
+"""The decorator line of those called from compiled code only (no CPython wrapper to compile)."""
+_JIT_LINE = JIT_LINE
+_MATH_NAMES = {"sin", "cos", "tan", "tanh", "sqrt"}
+
+
+class _Rhs:
+    """The generated ``rhs`` split into its parts (unpacking, statements, outputs).
+
+    Statements that depend on the parameters only are *hoisted*: they are computed once per
+    rollout (``prepare_parameters``) and read like further parameters ``p[N_P + m]``, with the
+    same arithmetic, so the values are bitwise those of the inline code.
+    """
+
+    def __init__(self, fn: ast.FunctionDef, n_p: int) -> None:
+        body = [s for s in fn.body
+                if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))]
+        ret = body[-1]
+        if not (isinstance(ret, ast.Return) and isinstance(ret.value, ast.Tuple)):
+            raise RuntimeError("generated rhs must end with 'return (...)'")
+        self.unpack: dict[str, tuple[str, int]] = {}
+        self.stmts: list[ast.Assign] = []
+        for s in body[:-1]:
+            if not (isinstance(s, ast.Assign) and len(s.targets) == 1
+                    and isinstance(s.targets[0], ast.Name)):
+                raise RuntimeError(f"unexpected statement in generated rhs: {ast.unparse(s)}")
+            v = s.value
+            if (isinstance(v, ast.Subscript) and isinstance(v.value, ast.Name)
+                    and v.value.id in _ARRAYS and isinstance(v.slice, ast.Constant)):
+                self.unpack[s.targets[0].id] = (v.value.id, int(v.slice.value))
+            else:
+                self.stmts.append(s)
+        self.outputs = list(ret.value.elts)
+        param_only = {n for n, (arr, _) in self.unpack.items() if arr == "p"}
+        self.hoisted: list[ast.Assign] = []
+        kept = []
+        for s in self.stmts:
+            if _names(s.value) <= param_only | _MATH_NAMES:
+                param_only.add(s.targets[0].id)
+                self.unpack[s.targets[0].id] = ("p", n_p + len(self.hoisted))
+                self.hoisted.append(s)
+            else:
+                kept.append(s)
+        self.stmts = kept
+        self.n_p = n_p
+
+    def prepare_source(self) -> str:
+        """``prepare_parameters(p, px)``: px = [p, the hoisted values]."""
+        lines = [INNER_JIT_LINE, "def prepare_parameters(p, px):",
+                 '    """px = [p, the parameter-only subexpressions of rhs]."""',
+                 f"    for i in range({self.n_p}):", "        px[i] = p[i]"]
+        need = set().union(*(_names(s.value) for s in self.hoisted))
+        for name, (arr, i) in self.unpack.items():
+            if arr == "p" and i < self.n_p and name in need:
+                lines.append(f"    {name} = p[{i}]")
+        for k, st in enumerate(self.hoisted):
+            lines.append("    " + ast.unparse(st))
+            lines.append(f"    px[{self.n_p + k}] = {st.targets[0].id}")
+        return "\n".join(lines) + "\n"
+
+
+def _names(node: ast.AST) -> set[str]:
+    return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+
+
+def _unpack_lines(rhs: _Rhs, needed: set[str], lanes: int, indent: str) -> list[str]:
+    out = []
+    for name, (arr, i) in rhs.unpack.items():
+        if name in needed:
+            idx = f"{i * lanes} + j" if lanes > 1 else f"{i}"
+            out.append(f"{indent}{name} = {arr}[{idx}]")
+    return out
+
+
+def rhs_one_source(rhs: _Rhs) -> str:
+    """``rhs_one(x, T, Q, p, dx)``: the generated ``rhs`` writing its outputs into ``dx``.
+
+    The statements are printed critical path first (:func:`ballbot.fastsim.schedule.schedule`,
+    the calls lifted into their own statements): the same arithmetic, bitwise the same values.
+    """
+    from ballbot.fastsim.schedule import lift_calls, schedule
+
+    stmts = schedule(lift_calls(rhs.stmts))
+    lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
+             '    """State derivative of one rollout (the generated rhs, scheduled)."""']
+    needed = set().union(*(_names(s.value) for s in stmts),
+                         *(_names(e) for e in rhs.outputs))
+    lines += _unpack_lines(rhs, needed, 1, "    ")
+    lines += ["    " + ast.unparse(s) for s in stmts]
+    lines += [f"    dx[{i}] = {ast.unparse(e)}" for i, e in enumerate(rhs.outputs)]
+    return "\n".join(lines) + "\n"
+
+
+def rhs_lanes_source(rhs: _Rhs, lanes: int) -> tuple[str, int]:
+    """``rhs_lanes(x, T, Q, p, dx, W)`` for ``lanes`` rollouts, and the scratch rows it needs.
+
+    Loops: (A) per lane, ``sin``/``cos`` of the inputs into W; (B) vectorised, every statement
+    that does not depend on a ``tanh``; the ``tanh`` arguments and the values used later into W;
+    (T) per lane, the ``tanh``; (C) vectorised, the rest, and the outputs into ``dx``.
+    """
+    trig: dict[tuple[str, str], int] = {}
+    trig_args: dict[int, str] = {}
+    scal: list[tuple[str, ast.expr]] = []
+
+    class Lift(ast.NodeTransformer):
+        def visit_Call(self, node: ast.Call) -> ast.AST:
+            self.generic_visit(node)
+            fname = node.func.id if isinstance(node.func, ast.Name) else ""
+            if fname in _LANE_CALLS:
+                arg = node.args[0]
+                if not _names(arg) <= set(rhs.unpack):
+                    scal.append((fname, arg))
+                    return ast.Name(id=f"th_{len(scal) - 1}", ctx=ast.Load())
+                key = (fname, ast.unparse(arg))
+                if key not in trig:
+                    trig[key] = len(trig)
+                    trig_args[trig[key]] = key[1]
+                return ast.Name(id=f"tr_{trig[key]}", ctx=ast.Load())
+            if fname in _SCALAR_CALLS:
+                scal.append((fname, node.args[0]))
+                return ast.Name(id=f"th_{len(scal) - 1}", ctx=ast.Load())
+            return node
+
+    lift = Lift()
+    stmts = [lift.visit(copy.deepcopy(s)) for s in rhs.stmts]
+    outputs = [lift.visit(copy.deepcopy(e)) for e in rhs.outputs]
+    scal_names = {f"th_{k}" for k in range(len(scal))}
+    dependent = set(scal_names)
+    pre: list[ast.Assign] = []
+    post: list[ast.Assign] = []
+    for s in stmts:
+        target = s.targets[0].id
+        if _names(s.value) & dependent:
+            dependent.add(target)
+            post.append(s)
+        else:
+            pre.append(s)
+    defined_pre = {s.targets[0].id for s in pre}
+    later = set().union(*(_names(s.value) for s in post), *(_names(e) for e in outputs))
+    cross = sorted(defined_pre & later, key=lambda n: [s.targets[0].id for s in pre].index(n))
+    n_tr, n_sc, n_cr = len(trig), len(scal), len(cross)
+    row_tr, row_sa, row_sr, row_cr = 0, n_tr, n_tr + n_sc, n_tr + 2 * n_sc
+    rows = max(1, n_tr + 2 * n_sc + n_cr)
+    L = lanes
+
+    def w(row: int) -> str:
+        return f"W[{row * L} + j]"
+
+    ind = "        "
+    lines = [INNER_JIT_LINE, "def rhs_lanes(x, T, Q, p, dx, W):",
+             f'    """State derivatives of {L} rollouts, lane-minor (W: {rows} x {L} scratch)."""']
+    # (A) sin / cos of the inputs, per lane
+    if trig:
+        lines.append(f"    for j in range({L}):")
+        need = set().union(*(_names(ast.parse(a, mode="eval")) for a in trig_args.values()))
+        lines += _unpack_lines(rhs, need, L, ind)
+        for (fname, arg), k in trig.items():
+            lines.append(f"{ind}{w(row_tr + k)} = {fname}({arg})")
+    # (B) everything that does not need a scalar call
+    lines.append(f"    for j in range({L}):")
+    need_b = set().union(*(_names(s.value) for s in pre), *(_names(a) for _, a in scal))
+    if not scal:
+        need_b |= set().union(*(_names(e) for e in outputs))
+    lines += _unpack_lines(rhs, need_b, L, ind)
+    for k in range(n_tr):
+        if f"tr_{k}" in need_b:
+            lines.append(f"{ind}tr_{k} = {w(row_tr + k)}")
+    lines += [ind + ast.unparse(s) for s in pre]
+    if scal:
+        for k, (_, arg) in enumerate(scal):
+            lines.append(f"{ind}{w(row_sa + k)} = {ast.unparse(arg)}")
+        for m, name in enumerate(cross):
+            lines.append(f"{ind}{w(row_cr + m)} = {name}")
+        # (T) the scalar calls, per lane
+        lines.append(f"    for j in range({L}):")
+        for k, (fname, _) in enumerate(scal):
+            lines.append(f"{ind}{w(row_sr + k)} = {fname}({w(row_sa + k)})")
+        # (C) the rest
+        lines.append(f"    for j in range({L}):")
+        need_c = set().union(*(_names(s.value) for s in post), *(_names(e) for e in outputs))
+        lines += _unpack_lines(rhs, need_c, L, ind)
+        for k in range(n_tr):
+            if f"tr_{k}" in need_c:
+                lines.append(f"{ind}tr_{k} = {w(row_tr + k)}")
+        for m, name in enumerate(cross):
+            lines.append(f"{ind}{name} = {w(row_cr + m)}")
+        for k in range(n_sc):
+            lines.append(f"{ind}th_{k} = {w(row_sr + k)}")
+        lines += [ind + ast.unparse(s) for s in post]
+    for i, e in enumerate(outputs):
+        lines.append(f"{ind}dx[{i * L} + j] = {ast.unparse(e)}")
+    return "\n".join(lines) + "\n", rows
+
+
+def _function(module_source: str, name: str) -> ast.FunctionDef:
+    for node in ast.parse(module_source).body:
+        if isinstance(node, ast.FunctionDef) and node.name == name:
+            return node
+    raise RuntimeError(f"generated module has no function '{name}'")
+
+
+def tuple_function_source(module_text: str, name: str, jit_line: str,
+                          rename: str | None = None) -> str:
+    """numba source of a generated function that returns a tuple of expressions.
+
+    The statements as generated; the returned entries wrapped in ``float()`` so that the tuple
+    is homogeneous (the generated code writes constants such as ``-1``), which numba indexes at
+    run time. ``rename`` gives the function another name (the nominal model's ``nom_*``).
+    """
+    fn = _function(module_text, name)
+    ret = fn.body[-1]
+    if not (isinstance(ret, ast.Return) and isinstance(ret.value, ast.Tuple)):
+        raise RuntimeError(f"generated {name} must end with 'return (...)'")
+    ret.value.elts = [ast.Call(func=ast.Name(id="float", ctx=ast.Load()), args=[e], keywords=[])
+                      for e in ret.value.elts]
+    if rename is not None:
+        fn.name = rename
+    return jit_line + "\n" + ast.unparse(ast.fix_missing_locations(fn)) + "\n"
+
+
+def model_module_text(options: ModelOptions) -> tuple[str, str]:
+    """(file name, source) of the model's generated module (derived first if needed)."""
+    from pathlib import Path
+
+    from ballbot.models import threed
+
+    path = Path(threed.numeric_module(options).__file__)
+    return path.name, path.read_text(encoding="utf-8")
+
+
+def model_block(options: ModelOptions, lanes: int, model: tuple[str, str]) -> str:
+    """The model part of the kernel module: sizes, state indices and the printed functions.
+
+    Parameters
+    ----------
+    options : ModelOptions
+    lanes : int
+        Rollouts of a vectorised block.
+    model : (str, str)
+        File name and text of the model's generated module (:func:`model_module_text`).
+    """
+    from ballbot.fastsim.schedule import rk4_step_source
+    from ballbot.models import threed
+    from ballbot.models.states import IX
+
+    model_file, text = model
+    n_p = len(threed.PARAMETER_NAMES)
+    rhs = _Rhs(_function(text, "rhs"), n_p)
+    lanes_src, rows = rhs_lanes_source(rhs, lanes)
+    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE)
+    ext = ast.unparse(_function(text, "external_jacobians"))
+    consts = (
+        f"N_Q = {options.n_q}\nN_X = {options.n_x}\n"
+        f"N_P = {n_p}\nN_PX = {n_p + len(rhs.hoisted)}\nN_Y = {len(IX)}\nLANES = {lanes}\n"
+        f"W_ROWS = {rows}\n"
+        "I_X, I_Y, I_PHI, I_THETA, I_PSI, I_XD, I_YD, I_PSID = "
+        + ", ".join(str(IX[n]) for n in ("x", "y", "phi", "theta", "psi", "x_dot", "y_dot",
+                                         "psi_dot"))
+        + "\n"
+    )
+    return (
+        f"# Model: 3D ballbot, ball_spin={options.ball_spin!r}, friction={options.friction}; "
+        f"generated from {model_file}.\n"
+        + consts + "\n\n" + rhs.prepare_source() + "\n\n" + rhs_one_source(rhs) + "\n\n"
+        + step_src + "\n\n"
+        + lanes_src + "\n\n"
+        + INNER_JIT_LINE + "\n" + ext + "\n\n\n"
+        + tuple_function_source(text, "drive_jacobian", INNER_JIT_LINE) + "\n"
+    )
