@@ -273,6 +273,7 @@ def test_kernel_key_covers_the_generator_and_the_templates(tmp_path, monkeypatch
         assert compiled._generator_digest() != before
     finally:
         compiled._generator_digest.cache_clear()
+        compiled._kernel_key.cache_clear()
 
 
 # --------------------------------------------------------------------------- vs reference

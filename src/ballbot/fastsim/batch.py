@@ -594,7 +594,8 @@ def simulate_batch(
                                 f"({', '.join(sig.name for sig in plant.state)})")
     law, law_params, definitions = _controller_laws(ctrls, n_u)
     dists = _disturbance_lists(disturbances, n)
-    dist = _disturbance_arrays(dists)
+    # None when no run has one: the kernel variant without the disturbances' code
+    dist = _disturbance_arrays(dists) if any(dists) else None
     lim = _limits(torque_limit, n, n_u)
     cos_fall = np.full(n, _cos_fall(fall_tilt))
     reference = Hold() if reference is None else reference

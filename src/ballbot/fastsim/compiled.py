@@ -329,13 +329,18 @@ def _generator_digest() -> str:
 
 def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> str:
     """Cache key of the kernel module of ``options`` and ``law``."""
+    return _kernel_key(options, law.name, law.digest, lanes)
+
+
+@functools.lru_cache(maxsize=64)  # once per process: the key reads package metadata (slow)
+def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int) -> str:
     from ballbot.models import codegen
 
     numba = require_numba()
     return codegen.cache_key({
         "model": "fastsim-threed", "generator_version": GENERATOR_VERSION,
         "model_key": options.key(), "lanes": lanes, "numba": numba.__version__,
-        "source_sha256": _generator_digest(), "law": law.name, "law_sha256": law.digest,
+        "source_sha256": _generator_digest(), "law": name, "law_sha256": digest,
     })
 
 

@@ -29,7 +29,7 @@ of the fall tilt (-2: no fall check)."""
 Disturbances = namedtuple("Disturbances", ["n", "start", "end", "force", "height", "torque"])
 """Per run: the number ``n`` (N,) of its force and torque pulses, their ``start`` and ``end``
 times [s] (N, D), ``force`` [N] (N, D, 3) at ``height`` [m] (N, D) on the body axis, and
-``torque`` [N m] (N, D, 3)."""
+``torque`` [N m] (N, D, 3). Passed as None when no run has any (the variant without them)."""
 
 Outcome = namedtuple("Outcome", ["status", "t_end", "x_end", "cos_min", "torque_max", "n_steps",
                                  "n_rows"])
@@ -58,9 +58,9 @@ Law = namedtuple("Law", ["params", "state", "work", "signals"])
 """The controller's four records (:mod:`ballbot.law.layout`), one row per lane of every task,
 as the kernel module's own record classes (:func:`ballbot.fastsim.compiled.law_records`)."""
 
-Active = namedtuple("Active", ["cos_fall", "any", "n", "on", "force", "height", "torque"])
-"""Built in the kernel: one run's disturbances over a segment (``on``: which act) and its fall
-limit ``cos_fall`` (an array of one entry), for the derivative and the crossing search."""
+Active = namedtuple("Active", ["any", "n", "on", "force", "height", "torque"])
+"""Built in the kernel: one run's disturbances over a segment (``any`` acts; ``on``: which), for
+the derivative and the crossing search (None where no run of the batch has disturbances)."""
 
 LaneMemory = namedtuple("LaneMemory", [
     "zw", "zwn", "wk", "angles", "position", "encoder", "speeds", "true_speeds", "meas_ring",
@@ -72,11 +72,11 @@ speeds at the last sample, the last measurements ``meas_ring`` and what the cont
 ``meas``, the last commands ``cmd_ring`` and their clip flags ``clip_ring``, the clip flag of
 the command held (``limited``) and the samples taken."""
 
-StepContext = namedtuple("StepContext", ["x", "T", "p", "q", "active", "scratch"])
+StepContext = namedtuple("StepContext", ["x", "T", "p", "q", "active", "cos_fall", "scratch"])
 """Built in the kernel: the integrator step a fall crossing is searched in. ``x`` the state at the
 step's start (RK4), ``T`` the drive torque on the ball, ``p`` the prepared parameters, ``q``
-scratch for the disturbance forces, ``active`` the run's Active disturbances and ``scratch``
-(6, n) work rows."""
+scratch for the disturbance forces, ``active`` the run's Active disturbances (or None),
+``cos_fall`` the cosine of its fall tilt and ``scratch`` (6, n) work rows."""
 
 Rk45Work = namedtuple("Rk45Work", ["ks", "ynew", "tmp", "rk", "scratch"])
 """Built in the kernel: the RK45 rollout's work arrays: the stages ``ks`` (8, n) (row 7: the

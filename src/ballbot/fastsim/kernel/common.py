@@ -76,8 +76,8 @@ def _generalized_force(x1, p1, n, on, force, height, torque, q_out):
 
 @njit(**_JIT)
 def _deriv_one(x1, T1, p1, a, qbuf, dx):
-    """State derivative of one rollout with its active disturbances ``a`` (an Active); with
-    none active ``qbuf`` must hold zeros."""
-    if a.any:
+    """State derivative of one rollout with its active disturbances ``a`` (an Active, or None:
+    the batch has none); with none active ``qbuf`` must hold zeros."""
+    if a is not None and a.any:
         _generalized_force(x1, p1, a.n, a.on, a.force, a.height, a.torque, qbuf)
     rhs_one(x1, T1, qbuf, p1, dx)

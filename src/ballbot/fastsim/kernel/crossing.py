@@ -98,4 +98,4 @@ def _margin_at(s, ctx, rk):
         _rk4_one(ctx.x, s, ctx.T, ctx.p, ctx.q, ctx.active, ctx.scratch, out)
     else:
         _dense(rk, s, out)
-    return _cos_product(out[I_PHI], out[I_THETA]) - ctx.active.cos_fall[0]
+    return _cos_product(out[I_PHI], out[I_THETA]) - ctx.cos_fall

@@ -5,13 +5,15 @@ Both sample the controller at every interval start of the time grid (``grid``, f
 run as :func:`ballbot.simulation.simulate` does (fell, diverged, failed). Their arguments are
 the named layouts of :mod:`ballbot.fastsim.layouts`: ``grid`` (Grid), ``plant`` (Runs),
 ``dist`` (Disturbances), ``law`` (Law), ``out`` (Outcome), ``rec`` (Record) and ``hw``
-(Hardware, or None: no run has sensors, wheel angles or a delay). Per-run data are read through
-the block's ``runs`` (run of each lane); the law's rows are ``row0 + lane``.
+(Hardware, or None: no run has sensors, wheel angles or a delay); ``dist`` is None too when no
+run has a disturbance. Per-run data are read through the block's ``runs`` (run of each lane);
+the law's rows are ``row0 + lane``.
 
 Compile-time variants. numba compiles one version of a function per argument types and prunes
 the branches that test an argument against None, so ``hw=None`` compiles none of the hardware
-code, and ``lane_scratch=None`` (a lone rollout, L = 1) none of the vectorised lanes' code: the
-first call compiles only what it runs.
+code, ``dist=None`` none of the disturbances' (forces, Jacobians, the stage-by-stage RK4 of a lone
+rollout), and ``lane_scratch=None`` (a lone rollout, L = 1) none of the vectorised lanes' code:
+the first call compiles only what it runs.
 """
 
 import math
@@ -65,7 +67,7 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
     L = 1 if lane_scratch is None else LANES
     n_x = N_X
     n_u = plant.wheels.shape[2]
-    n_dmax = dist.start.shape[1]
+    n_dmax = 1 if dist is None else dist.start.shape[1]
     x = np.zeros(n_x * L)
     xn = np.empty(n_x * L)
     xt = np.empty(n_x * L)
@@ -190,16 +192,18 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
             n_sub = grid.sn[g]
             mid = 0.5 * (s0 + s1)
             has_d = False
-            for j in range(L):
-                r = runs[j]
-                lane_dist[j] = False
-                for m in range(N_Q):
-                    Q[m * L + j] = 0.0
-                for d in range(dist.n[r]):
-                    act[j, d] = alive[j] and (dist.start[r, d] <= mid) and (mid < dist.end[r, d])
-                    if act[j, d]:
-                        lane_dist[j] = True
-                        has_d = True
+            if dist is not None:
+                for j in range(L):
+                    r = runs[j]
+                    lane_dist[j] = False
+                    for m in range(N_Q):
+                        Q[m * L + j] = 0.0
+                    for d in range(dist.n[r]):
+                        act[j, d] = (alive[j] and (dist.start[r, d] <= mid)
+                                     and (mid < dist.end[r, d]))
+                        if act[j, d]:
+                            lane_dist[j] = True
+                            has_d = True
             h = (s1 - s0) / n_sub
             for s in range(n_sub):
                 if n_alive == 0:
@@ -208,7 +212,7 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                 h_i = (s1 - t) if s == n_sub - 1 else h
                 hh = 0.5 * h_i
                 h6 = h_i / 6.0
-                if lane_scratch is None and hw is None and not has_d:
+                if lane_scratch is None and hw is None and (dist is None or not has_d):
                     # The four stages as one scheduled straight line: the mass matrix and
                     # factorisation of a stage overlap the stage before (fastsim/schedule.py).
                     rk4_step_one(x, T, Q, p, h_i, hh, h6, xn)
@@ -216,7 +220,7 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                     for st in range(4):  # the stages: k_st = f(x + c_st k_{st-1}), c = h/2, h/2, h
                         xin = x if st == 0 else xt
                         k_st = ks[st]
-                        if has_d:
+                        if dist is not None and has_d:
                             _lane_forces(L, xin, lane_dist, runs, plant.params, dist, act, x1, q1,
                                          Q)
                         if hw is not None:
@@ -285,10 +289,14 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                                 t1[a] = T[a * L + j]
                             for m in range(N_Q):
                                 q1[m] = 0.0
-                            a_j = Active(plant.cos_fall[r:r + 1], lane_dist[j], dist.n[r], act[j],
-                                         dist.force[r], dist.height[r], dist.torque[r])
-                            sc = _crossing(0.0, h_i,
-                                           StepContext(x1, t1, pxl[j], q1, a_j, scratch), None)
+                            if dist is None:  # one type per variant: None, or an Active
+                                a_j = None
+                            else:
+                                a_j = Active(lane_dist[j], dist.n[r], act[j], dist.force[r],
+                                             dist.height[r], dist.torque[r])
+                            step = StepContext(x1, t1, pxl[j], q1, a_j, plant.cos_fall[r],
+                                               scratch)
+                            sc = _crossing(0.0, h_i, step, None)
                             if sc < h_i:
                                 _rk4_one(x1, sc, t1, pxl[j], q1, a_j, scratch, xs[j])
                                 if hw is not None and aug[j]:
@@ -373,7 +381,7 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
     qbuf = np.zeros(N_Q)
     work = Rk45Work(np.empty((8, n_z)), np.empty(n_z), np.empty(n_z), np.empty(2 + 8 * n_z),
                     np.empty((6, n_z)))
-    act = np.zeros(max(dist.start.shape[1], 1), dtype=np.bool_)
+    act = np.zeros(1 if dist is None else max(dist.start.shape[1], 1), dtype=np.bool_)
     px = np.empty(N_PX + (3 * n_u if aug else 0))
     prepare_parameters(plant.params[r], px)
     if aug:
@@ -450,16 +458,19 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
             s0 = grid.st0[g]
             s1 = grid.st1[g]
             mid = 0.5 * (s0 + s1)
-            has_d = False
-            for d in range(dist.n[r]):
-                act[d] = (dist.start[r, d] <= mid) and (mid < dist.end[r, d])
-                has_d = has_d or act[d]
             for m in range(N_Q):
                 qbuf[m] = 0.0
-            a_r = Active(plant.cos_fall[r:r + 1], has_d, dist.n[r], act, dist.force[r],
-                         dist.height[r], dist.torque[r])
-            st, ts, h_hint, ns = _rk45_segment(s0, s1, y, h_hint, tol, T1, px, a_r, qbuf, work,
-                                               cm)
+            if dist is None:  # one type per variant: None, or an Active
+                a_r = None
+            else:
+                has_d = False
+                for d in range(dist.n[r]):
+                    act[d] = (dist.start[r, d] <= mid) and (mid < dist.end[r, d])
+                    has_d = has_d or act[d]
+                a_r = Active(has_d, dist.n[r], act, dist.force[r], dist.height[r],
+                             dist.torque[r])
+            st, ts, h_hint, ns = _rk45_segment(s0, s1, y, h_hint, tol, T1, px, plant.cos_fall[r],
+                                               a_r, qbuf, work, cm)
             nsteps += ns
             if st != OK:
                 status = st

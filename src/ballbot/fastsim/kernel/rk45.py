@@ -103,11 +103,12 @@ def _initial_step(t0, y0, t_bound, tol, f0, T1, p1, a, qbuf, y1, f1, tmp):
 
 
 @njit(**_JIT)
-def _rk45_segment(t0, t1, y, h_hint, tol, T1, p1, a, qbuf, work, cm):
+def _rk45_segment(t0, t1, y, h_hint, tol, T1, p1, cos_fall, a, qbuf, work, cm):
     """Integrate [t0, t1] from y (updated in place) as scipy's RK45 restarted at t0.
 
-    ``tol``: the Rk45 settings; ``T1``, ``p1``, ``a``: drive torque, prepared parameters and
-    Active disturbances of the segment; ``work``: an Rk45Work.
+    ``tol``: the Rk45 settings; ``T1``, ``p1``, ``cos_fall``, ``a``: drive torque, prepared
+    parameters, the fall limit's cosine and the Active disturbances of the segment (or None);
+    ``work``: an Rk45Work.
 
     Returns (status, t_stop, h_next, n_steps): status OK, FELL (y at the crossing), DIVERGED
     or FAILED (y the last finite state at t_stop). ``cm[0]``: least cos(tilt) of the steps.
@@ -206,7 +207,7 @@ def _rk45_segment(t0, t1, y, h_hint, tol, T1, p1, a, qbuf, work, cm):
             if not math.isfinite(ynew[i]):
                 return DIVERGED, t, h_abs, n_steps
         cp = _cos_product(ynew[I_PHI], ynew[I_THETA])
-        if cp - a.cos_fall[0] < 0.0:
+        if cp - cos_fall < 0.0:
             rk[0] = t
             rk[1] = h
             for s in range(7):
@@ -214,7 +215,7 @@ def _rk45_segment(t0, t1, y, h_hint, tol, T1, p1, a, qbuf, work, cm):
                     rk[2 + s * n + i] = ks[s][i]
             for i in range(n):
                 rk[2 + 7 * n + i] = y[i]
-            tf = _crossing(t, t_new, StepContext(y, T1, p1, qbuf, a, scratch), rk)
+            tf = _crossing(t, t_new, StepContext(y, T1, p1, qbuf, a, cos_fall, scratch), rk)
             if tf < t_new:
                 _dense(rk, tf, y)
             else:
