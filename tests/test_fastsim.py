@@ -123,6 +123,24 @@ def test_kernel_module_runs_the_law_printed_from_its_definition(pham_plant, pham
     assert not {n for n in defined - law_fns if n.startswith("lti_")}
 
 
+def test_law_records_are_one_importable_class_per_record(pham, rough_pham):
+    """Kernel modules of one law (here: with and without friction terms) take the law's records
+    as the same classes, attributes of ballbot.fastsim.layouts: numba's disk cache names them
+    (pickled by reference), and a second class of the same fields would send the calls of one
+    module through numba's slow search for a compatible signature."""
+    import pickle
+
+    ctrl = make_controller(pham, "lqr", dt=0.01)
+    a = _lti_kernel(Ballbot3D(pham).options, ctrl)
+    b = _lti_kernel(Ballbot3D(rough_pham).options, ctrl)
+    assert a[0] is not b[0]  # two kernel modules
+    for rec_a, rec_b in zip(a[3], b[3], strict=True):
+        cls = type(rec_a)
+        assert cls is type(rec_b)
+        assert cls.__module__ == "ballbot.fastsim.layouts"
+        assert pickle.loads(pickle.dumps(cls)) is cls
+
+
 def test_a_perturbed_coefficient_changes_the_compiled_loop(pham):
     """One entry of D changed in the controller's parameters: the compiled loop's torques
     change, and equal the reference simulator's run of the changed controller (rounding)."""

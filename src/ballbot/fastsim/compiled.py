@@ -17,7 +17,7 @@ controller law, in this order:
   for one rollout, for a block of lanes, and as a whole scheduled RK4 step;
 * the law block (:func:`kernel_law`): the controller's law printed from its one definition by
   :mod:`ballbot.targets.numba_source` (the linear controllers: the LTI law of
-  :mod:`ballbot.controllers.laws.lti`), the classes of its records, and the names the loops
+  :mod:`ballbot.controllers.laws.lti`), its records' fields, and the names the loops
   call (``law_reset``, ``law_step``, ``law_signals_out``). Which controller a kernel runs is
   which law the generator puts here: one kernel module per law, no branch in the loops;
 * the other parts of :mod:`ballbot.fastsim.kernel` (integrators, crossing search, hardware, the
@@ -112,9 +112,9 @@ class KernelLaw:
     digest : str
         What identifies the printed block (part of the kernel key).
     source : callable
-        Returns the block's text (functions, record classes, the ``law_*`` names).
+        Returns the block's text (functions, the records' fields, the ``law_*`` names).
     params, state, work, signals : Layout
-        The records (the kernel module has a class of each, named as the layout).
+        The records (passed to the kernel as their :func:`ballbot.fastsim.layouts.record_class`).
     tag : str
         Extra part of the file name (the variant's model structure), may be empty.
     """
@@ -144,13 +144,11 @@ class KernelLaw:
         return sum(f.size for f in self.signals.fields)
 
 
-def _record_classes(layouts: Sequence[Layout]) -> str:
-    """The kernel module's record classes: one named tuple per layout, its fields in order."""
-    lines = []
-    for lay in layouts:
-        names = [f.name for f in lay.fields] or ["unused"]
-        lines.append(f"{lay.name} = namedtuple({lay.name!r}, {names!r})")
-    return "\n".join(lines) + "\n"
+def _record_fields(layouts: Sequence[Layout]) -> str:
+    """Comment lines naming the fields of each record (the classes are
+    :func:`ballbot.fastsim.layouts.record_class`)."""
+    return "".join(f"# {lay.name}: {', '.join(f.name for f in lay.fields) or '(no fields)'}\n"
+                   for lay in layouts)
 
 
 def _signals_out_source(layout: Layout) -> str:
@@ -186,8 +184,8 @@ def kernel_law(definition: LawDefinition) -> KernelLaw:
     origin = ", ".join(m.__name__ for m in definition.modules)
     text = (
         f"# The controller: law {definition.name!r} ({definition.doc}), printed from its "
-        f"definition\n# ({origin}) by ballbot.targets.numba_source.\n"
-        + _record_classes(layouts) + "\n\n"
+        f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"
+        + _record_fields(layouts) + "\n\n"
         + law_numba_source(definition, prefix, jit_line=_LAW_JIT_LINE,
                            entry_jit_line=_LAW_ENTRY_JIT_LINE) + "\n\n"
         + f"law_reset = {printed_name(prefix, definition.reset_name)}\n"
@@ -233,7 +231,7 @@ def lotfiani_kernel_law(nominal: ModelOptions) -> KernelLaw:
             f"model (friction={nominal.friction}; generated from {model_file}).\n"
             + kernel_constants()
             + f"I_PHID, I_THETAD = {IX['phi_dot']}, {IX['theta_dot']}\n"
-            + _record_classes((params, state, work, signals)) + "\n\n"
+            + _record_fields((params, state, work, signals)) + "\n\n"
             + tuple_function_source(text, "mass_matrix", JIT_LINE, "nom_mass_matrix") + "\n\n"
             + tuple_function_source(text, "forcing", JIT_LINE, "nom_forcing") + "\n\n"
             + tuple_function_source(text, "drive_jacobian", JIT_LINE, "nom_drive_jacobian")
@@ -249,16 +247,17 @@ def lotfiani_kernel_law(nominal: ModelOptions) -> KernelLaw:
 def law_records(kernel: ModuleType, law: KernelLaw, params: Sequence[Any]) -> Any:
     """The law's records for the kernel: ``params[k]`` is row k's parameter record.
 
-    Returns a :class:`ballbot.fastsim.layouts.Law` of the kernel module's record classes: the
-    parameters stacked (:meth:`~ballbot.law.layout.Layout.stack`), state, work and signals
-    zeroed rows (:meth:`~ballbot.law.layout.Layout.rows`).
+    Returns a :class:`ballbot.fastsim.layouts.Law` of the records as their
+    :func:`~ballbot.fastsim.layouts.record_class`: the parameters stacked
+    (:meth:`~ballbot.law.layout.Layout.stack`), state, work and signals zeroed rows
+    (:meth:`~ballbot.law.layout.Layout.rows`). ``kernel`` is the module the records are for.
     """
-    from ballbot.fastsim.layouts import Law
+    from ballbot.fastsim.layouts import Law, record_class
 
     n = len(params)
 
     def as_kernel(layout: Layout, record: Any) -> Any:
-        return getattr(kernel, layout.name)(*record)
+        return record_class(layout)(*record)
 
     return Law(as_kernel(law.params, law.params.stack(list(params))),
                as_kernel(law.state, law.state.rows(n)), as_kernel(law.work, law.work.rows(n)),
@@ -372,8 +371,7 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
         "ballbot.fastsim.compiled from the model's generated module, the law's definition and "
         "the\ntemplate files in ballbot/fastsim/kernel; do not edit. Delete the file to "
         'regenerate it.\n"""\n\n'
-        + _import_lines([*ast.parse("from collections import namedtuple\n"
-                                    "from math import cos, sin, sqrt, tan, tanh").body,
+        + _import_lines([*ast.parse("from math import cos, sin, sqrt, tan, tanh").body,
                          *imports]) + "\n"
         + f"KEY = {key!r}\n"
         + f"{codes} = range({len(STATUSES)})  # ballbot.simulation.grid.STATUSES\n"

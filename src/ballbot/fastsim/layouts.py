@@ -12,7 +12,9 @@ module and name.
 
 from __future__ import annotations
 
+import sys
 from collections import namedtuple
+from typing import Any
 
 Grid = namedtuple("Grid", ["it0", "it1", "iseg0", "iseg1", "st0", "st1", "sn", "refs"])
 """The time grids of a batch (:class:`ballbot.simulation.grid.TimeGrid` of each group of runs,
@@ -56,7 +58,7 @@ Rk45 = namedtuple("Rk45", ["rtol", "atol", "max_step"])
 
 Law = namedtuple("Law", ["params", "state", "work", "signals"])
 """The controller's four records (:mod:`ballbot.law.layout`), one row per lane of every task,
-as the kernel module's own record classes (:func:`ballbot.fastsim.compiled.law_records`)."""
+each as its :func:`record_class` (:func:`ballbot.fastsim.compiled.law_records`)."""
 
 Active = namedtuple("Active", ["any", "n", "on", "force", "height", "torque"])
 """Built in the kernel: one run's disturbances over a segment (``any`` acts; ``on``: which), for
@@ -82,3 +84,32 @@ Rk45Work = namedtuple("Rk45Work", ["ks", "ynew", "tmp", "rk", "scratch"])
 """Built in the kernel: the RK45 rollout's work arrays: the stages ``ks`` (8, n) (row 7: the
 derivative at the step's start), the new state, scratch, the step for the dense output ``rk``
 (``2 + 8 n``) and the crossing search's ``scratch`` (6, n)."""
+
+
+_RECORDS: dict[tuple[str, tuple[str, ...]], type] = {}
+
+
+def record_class(layout: Any) -> type:
+    """The named tuple class the kernels take a law's record as (one per name and fields).
+
+    A law's :class:`~ballbot.law.layout.Layout` makes its own class, which numba's disk cache
+    cannot name; this one is an attribute of this module, so the cache can. Every kernel module
+    of a law takes the same classes: numba types an argument by a fingerprint of its structure
+    that does not tell two classes of the same fields apart, and a second class would send every
+    call of the other module through its slow search for a compatible signature (1 ms a call).
+    """
+    fields = tuple(f.name for f in layout.fields) or ("unused",)
+    key = (layout.name, fields)
+    cls = _RECORDS.get(key)
+    if cls is None:
+        name = layout.name
+        module = sys.modules[__name__]
+        k = 1
+        while hasattr(module, name):  # the same name with other fields: another class
+            k += 1
+            name = f"{layout.name}_{k}"
+        cls = namedtuple(name, fields)  # type: ignore[misc]
+        cls.__module__ = __name__
+        setattr(module, name, cls)
+        _RECORDS[key] = cls
+    return cls

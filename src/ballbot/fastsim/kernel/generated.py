@@ -9,7 +9,7 @@ structure and one controller law, before the template files.
   scheduled), ``rhs_lanes`` (``LANES`` rollouts, vectorised), ``prepare_parameters``,
   ``external_jacobians`` and ``drive_jacobian``;
 * the law block (:mod:`ballbot.targets.numba_source`): the controller's law printed from its one
-  definition, its record classes, and the names the loops call, ``law_reset``, ``law_step`` and
+  definition, its records' fields, and the names the loops call, ``law_reset``, ``law_step`` and
   ``law_signals_out``.
 """
 
