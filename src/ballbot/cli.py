@@ -1,7 +1,10 @@
 """Command-line interface: a thin shell over library calls.
 
-Every command that prints numbers takes ``--format json``. A user's mistake (bad file, unknown
-name, bad value) prints one line on stderr and exits with status 2, never a traceback.
+Every command that prints numbers takes ``--format json``. Exit status: 0 success; 1 a run
+that ended with status fell, diverged or failed (said in its summary); 2 a user's mistake (bad
+file, unknown name, bad value, a run beyond the size limit without ``--force``): one line on
+stderr, never a traceback; 3 an internal error (a bug in ballbot): one line asking to report it
+(``BALLBOT_DEBUG=1`` shows the traceback); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ import argparse
 import difflib
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +24,10 @@ import numpy as np
 from ballbot.errors import BallbotInputError
 
 EXIT_USER_ERROR = 2
+EXIT_INTERNAL_ERROR = 3
+DEBUG_ENV = "BALLBOT_DEBUG"
+"""Environment variable: set (to anything but ``0`` or empty) to get the traceback of an
+internal error instead of the one-line report."""
 
 
 def _to_jsonable(obj: Any) -> Any:
@@ -217,8 +225,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             duration=args.duration, sets=args.set)
         if args.model:
             scenario = scenario.with_model(args.model)
+        if not args.force:
+            from ballbot.runcost import check_run_cost
+
+            check_run_cost(scenario)
             changes.append(f"--model {args.model}")
-        result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say)
+        result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say,
+                                           controller_c=args.controller_c)
         summary, _ = run_and_write(scenario, Path(args.out), plots=plots, result=result,
                                    extra_summary={"backend": choice.name,
                                                   "backend_note": choice.note,
@@ -227,6 +240,50 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"ballbot: warning: {warning}", file=sys.stderr)
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
+
+
+def cmd_export_c(args: argparse.Namespace) -> None:
+    """Write a scenario's (or a robot's) controller as a C99 library."""
+    from ballbot.targets.sil import export_c
+
+    if args.scenario is not None:
+        if args.params or args.sample_time or args.torque_limit:
+            raise BallbotInputError("--params, --sample-time and --torque-limit are for an "
+                                    "export without a scenario: change a scenario with --set")
+        from ballbot.overrides import load_scenario_with
+        from ballbot.scenarios import scenario_controller
+
+        scenario, changes = load_scenario_with(args.scenario, robot=args.robot,
+                                               controller=args.controller, sets=args.set)
+        controller = scenario_controller(scenario)
+        title = f"{scenario.controller} for {scenario.robot.name} (scenario {scenario.name})"
+        details = {"scenario": scenario.name, "robot": scenario.robot.name,
+                   "changes": ", ".join(changes) or "none"}
+    else:
+        if args.robot is None or args.controller is None:
+            raise BallbotInputError("give a scenario, or --robot and --controller")
+        if args.set:
+            raise BallbotInputError("--set changes a scenario: give one, or use --params")
+        from ballbot.controllers.registry import make_controller
+        from ballbot.robotfile import load_robot
+
+        robot = load_robot(args.robot)
+        params = None
+        if args.params:
+            from ballbot.yamlfields import load_yaml_mapping
+
+            params = load_yaml_mapping(args.params)
+        controller = make_controller(robot, args.controller, params=params,
+                                     dt=args.sample_time, torque_limit=args.torque_limit,
+                                     source=args.params or "<parameters>")
+        title = f"{args.controller} for {robot.name}"
+        details = {"robot": robot.name}
+    details["exported by"] = f"ballbot {version()}"
+    real = "float" if args.float else "double"
+    written = export_c(controller, args.out, real=real, prefix=args.prefix, title=title,
+                       details=details)
+    print(f"wrote {', '.join(p.name for p in written)} into {args.out} ({real}, sample "
+          f"period {controller.dt:g} s): see its README.md")
 
 
 def cmd_new(args: argparse.Namespace) -> None:
@@ -368,6 +425,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if value is not None and value < low:
             raise BallbotInputError(f"{flag} {value}: an integer >= {low} is required")
     spec = load_sweep(args.spec)
+    if args.force:
+        from dataclasses import replace
+
+        spec = replace(spec, run_limit=False)
+    else:
+        from ballbot.runcost import check_run_cost
+
+        for where, sc in spec.extreme_scenarios():
+            check_run_cost(sc, where)
     if args.replay is not None:
         summary, _ = replay_run(spec, args.replay, Path(args.out), plots=not args.no_plots)
         _emit(args, summary)
@@ -436,6 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ballbot",
         description="Model, simulate and control ball-balancing robots (ballbots).",
+        epilog="exit status: 0 ok; 1 a run fell, diverged or failed (see its summary); 2 a "
+               "mistake in the input (one line on stderr); 3 an internal error (a bug: please "
+               f"report it; {DEBUG_ENV}=1 shows the traceback); 130 interrupted",
     )
     parser.add_argument("--version", action="version", version=f"ballbot {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -498,7 +567,41 @@ def build_parser() -> argparse.ArgumentParser:
                         "'ballbot[fast]'; 3d model, controllers with a compiled form, no "
                         "actuators: section), reference (the Python loop) or auto (default: "
                         "fast where it applies, else reference); summary.json says which ran")
+    p.add_argument("--controller-c", default=None, metavar="DIR",
+                   help="software in the loop: compile the C library that 'ballbot export-c' "
+                        "wrote into DIR (needs a C compiler) and run it in place of the "
+                        "scenario's Python controller (the Python loop)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--force", action="store_true",
+                   help="run even if the run is predicted beyond the size limit (5e5 controller "
+                        "samples or 2e6 integrator steps, docs/scenario-file.md)")
+    p = add("export-c", cmd_export_c, "write a controller as a self-contained C99 library "
+            "(header, source, README): for a scenario, or for --robot and --controller",
+            fmt=False)
+    p.add_argument("scenario", nargs="?", default=None,
+                   help="built-in scenario name or scenario file whose controller to export "
+                        "(or leave out and give --robot and --controller)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (created; other files in it are left alone)")
+    p.add_argument("--robot", default=None, metavar="ROBOT",
+                   help="built-in robot name or robot file (replaces a scenario's robot)")
+    p.add_argument("--controller", default=None, metavar="KIND",
+                   help="controller kind (see 'ballbot controllers'); instead of a scenario's")
+    p.add_argument("--params", default=None, metavar="FILE",
+                   help="YAML file of controller parameters, as under controller.params "
+                        "(without a scenario)")
+    p.add_argument("--sample-time", type=_positive_float, default=None, metavar="S",
+                   help="controller sample period in s (without a scenario; default: the "
+                        "controller's own)")
+    p.add_argument("--torque-limit", type=_positive_float, default=None, metavar="NM",
+                   help="motor torque limit in N m (without a scenario; default: the robot "
+                        "motor's, else none)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one field of the scenario file first (as for simulate)")
+    p.add_argument("--float", action="store_true",
+                   help="single precision (float) instead of double")
+    p.add_argument("--prefix", default="ballbot_controller",
+                   help="file stem and C identifier prefix (default: ballbot_controller)")
     p = add("new", cmd_new, "write an editable robot or scenario file, a copy of a built-in one "
             "(or of a file) with its comments and source", fmt=False)
     p.add_argument("kind", choices=("robot", "scenario"), help="robot or scenario")
@@ -579,11 +682,22 @@ def build_parser() -> argparse.ArgumentParser:
                         "installed, else reference)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no text summary")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--force", action="store_true",
+                   help="run even runs predicted beyond the size limit (5e5 controller samples "
+                        "or 2e6 integrator steps each, docs/sweep-file.md); without it the base "
+                        "scenario is refused and a sampled run beyond it is recorded invalid")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ballbot`` console script."""
+    """Entry point of the ``ballbot`` console script.
+
+    Returns the exit status: 0, 1 (a run ended fell, diverged or failed), 2 (a user's
+    mistake, one line), 3 (an internal error, one line; :data:`DEBUG_ENV` shows the
+    traceback) or 130 (interrupted).
+    """
+    from ballbot.errors import one_line, short_path
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -595,13 +709,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader (e.g. `| head`) went away: nothing more to say.
         sys.stderr.close()
         return 0
-    except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"ballbot: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("ballbot: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:
+        where = f"{short_path(exc.filename)}: " if exc.filename else ""
+        print(f"ballbot: error: {one_line(where + str(exc.strerror or exc))}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except Exception as exc:  # a bug: one line, never a traceback for a user's file
+        if os.environ.get(DEBUG_ENV, "") not in ("", "0"):
+            raise
+        what = one_line(f"{type(exc).__name__}: {exc}", 160)
+        print(f"ballbot: internal error: {what}: a bug in ballbot, please report it with the "
+              f"command and its input files ({DEBUG_ENV}=1 shows the traceback)",
+              file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
     return int(code or 0)
 
 

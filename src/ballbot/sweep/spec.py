@@ -44,9 +44,17 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.builtins import builtin_names, resolve
+from ballbot.builtins import builtin_names, is_file, resolve
 from ballbot.controllers.registry import CONTROLLERS, MODELS, parse_params
-from ballbot.errors import BallbotInputError, FieldError
+from ballbot.errors import (
+    BallbotInputError,
+    FieldError,
+    UnknownNameError,
+    did_you_mean,
+    listing,
+    short_path,
+    show_value,
+)
 from ballbot.models.states import IX, STATE_NAMES
 from ballbot.params import RobotParams
 from ballbot.robotfile import parse_robot, robot_to_dict
@@ -706,6 +714,13 @@ class SweepSpec:
     spec_hash : str
         SHA-256 of everything that determines the runs' results (not ``name``,
         ``description`` or ``success``): a results folder is resumed only with the same hash.
+    noise_seed : str
+        See :data:`NOISE_SEEDS`.
+    run_limit : bool
+        A run whose sampled duration and sample time give more than
+        :data:`ballbot.runcost.MAX_SAMPLES` samples is invalid (default); False (``ballbot
+        sweep --force``) runs it. Not part of ``spec_hash``. The other limits of
+        :mod:`ballbot.runcost` are checked on :meth:`extreme_scenarios` before a sweep starts.
     """
 
     name: str
@@ -723,6 +738,7 @@ class SweepSpec:
     success: dict[str, float]
     spec_hash: str
     noise_seed: str = "per-sample"
+    run_limit: bool = True
 
     @property
     def has_sensor_noise(self) -> bool:
@@ -839,10 +855,48 @@ class SweepSpec:
             scenario = _finish(draft, base, where)
         except BallbotInputError as exc:
             return RunCase(run, sample, label, columns, None, None, invalid=str(exc))
+        if self.run_limit and any(p.target.kind == "top" for p in self.parameters):
+            from ballbot.runcost import check_samples
+
+            try:  # a sampled duration or sample time; the rest: extreme_scenarios()
+                check_samples(scenario, where)
+            except BallbotInputError as exc:
+                return RunCase(run, sample, label, columns, None, None, invalid=str(exc))
         if self.has_sensor_noise:
             scenario = replace(scenario, seed=columns["sensors.seed"])
         design = scenario if self.design == "perturbed" else replace(scenario, robot=base.robot)
         return RunCase(run, sample, label, columns, scenario, design)
+
+    def extreme_scenarios(self) -> list[tuple[str, Scenario]]:
+        """The scenarios whose run size stands for the sweep's (``ballbot sweep`` checks them
+        with :func:`ballbot.runcost.check_run_cost` before it starts).
+
+        Each controller's base scenario, and it with each varied robot field, duration or
+        sample time at the values of its distribution's support (both ends of a uniform,
+        percent or grid, every choice, a normal's mean), one at a time. A value that is not
+        allowed is left out (its runs are invalid anyway).
+
+        Returns
+        -------
+        list of (str, Scenario)
+            What to name in a message (file, controller, path and value), and the scenario.
+        """
+        out: list[tuple[str, Scenario]] = []
+        for choice, base in zip(self.controllers, self.controller_scenarios, strict=True):
+            where = f"{short_path(self.source_file)}: controller {choice.label}"
+            out.append((where, base))
+            for p in self.parameters:
+                if p.target.kind not in ("robot", "top"):
+                    continue
+                for value in p.distribution.support(p.target.nominal(base), p.target.size):
+                    at = f"{where}, {p.target.path} = {show_value(value, 40)}"
+                    try:
+                        draft = _Draft()
+                        _put(draft, p.target, value, base)
+                        out.append((at, _finish(draft, base, at)))
+                    except BallbotInputError:
+                        continue
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data describing the sweep (for manifests and summaries)."""
@@ -1027,14 +1081,16 @@ def _read_base_scenario(top: Fields, base_dir: Path | None) -> tuple[Scenario, A
         raise top.error("scenario", raw, "a built-in scenario name, a path to a scenario file, "
                         "or an inline scenario mapping is required")
     ref = raw
-    if base_dir is not None and not Path(ref).is_absolute() and (base_dir / ref).is_file():
+    if base_dir is not None and not Path(ref).is_absolute() and is_file(base_dir / ref):
         ref = str(base_dir / ref)
     try:
         scenario = load_scenario(ref)
+    except UnknownNameError as exc:
+        raise top.error("scenario", raw, exc.reason) from None
     except BallbotInputError as exc:
         raise top.error("scenario", raw, str(exc)) from None
     path = Path(scenario.source_file)
-    data = load_yaml_mapping(path) if path.is_file() else raw
+    data = load_yaml_mapping(path) if is_file(path) else raw
     return scenario, data
 
 
@@ -1086,10 +1142,15 @@ def _fixed_value(value: Any, target: Target) -> Any:
 
 
 def _number(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
-            float(value)):
+    if isinstance(value, bool) or not isinstance(value, int | float):
         raise BallbotInputError("a finite number is required")
-    return float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond the float range
+        v = math.inf
+    if not math.isfinite(v):
+        raise BallbotInputError("a finite number is required")
+    return v
 
 
 def _parse_vary(top: Fields, scenarios: list[Scenario]) -> tuple[Parameter, ...]:
@@ -1219,10 +1280,10 @@ def _check_support(source: str, where: str, spec: Any, target: Target, dist: Dis
         draft = _Draft()
         try:
             _put(draft, target, value, scenario)
-            _finish(draft, scenario, f"{target.path} = {value!r}")
+            _finish(draft, scenario, f"{target.path} = {show_value(value)}")
         except BallbotInputError as exc:
-            raise FieldError(source, where, spec, f"{target.path} = {value!r} is not allowed: "
-                             f"{_reason(exc)}") from None
+            raise FieldError(source, where, spec, f"{target.path} = {show_value(value)} is not "
+                             f"allowed: {_reason(exc)}") from None
 
 
 def _parse_metrics(top: Fields, known: tuple[str, ...],
@@ -1232,11 +1293,11 @@ def _parse_metrics(top: Fields, known: tuple[str, ...],
         return default
     if (not isinstance(raw, list) or not raw or not all(isinstance(m, str) for m in raw)):
         raise top.error("metrics", raw, "a non-empty list of metric names is required "
-                        f"(allowed: {', '.join(known)})")
+                        f"(allowed: {listing(known, 120)}; docs/sweep-file.md, Metrics)")
     for m in raw:
         if m not in known:
-            raise top.error("metrics", raw, f"unknown metric '{m}' (allowed: "
-                            f"{', '.join(known)})")
+            raise top.error("metrics", raw, f"unknown metric '{m}'{did_you_mean(m, known)} "
+                            f"(allowed: {listing(known, 120)}; docs/sweep-file.md, Metrics)")
     if len(set(raw)) != len(raw):
         raise top.error("metrics", raw, "each metric once")
     return tuple(raw)
@@ -1247,7 +1308,8 @@ def _parse_success(top: Fields, known: tuple[str, ...]) -> dict[str, float]:
     out: dict[str, float] = {}
     for key in list(f.data):
         if key not in known:
-            raise f.error(str(key), f.data[key], f"unknown metric (allowed: {', '.join(known)})")
+            raise f.error(str(key), f.data[key], f"unknown metric{did_you_mean(key, known)} "
+                          f"(allowed: {listing(known, 120)}; docs/sweep-file.md, Metrics)")
         out[str(key)] = f.number(str(key))
     f.finish()
     return out
