@@ -123,6 +123,20 @@ def test_kernel_module_runs_the_law_printed_from_its_definition(pham_plant, pham
     assert not {n for n in defined - law_fns if n.startswith("lti_")}
 
 
+def test_kernel_functions_without_a_python_wrapper_are_the_templates_own(pham_plant, pham):
+    """numba crashes the interpreter when a function compiled without its CPython wrapper is
+    called from Python: only the template's internal functions (leading underscore) go without;
+    the loops, the model's and the law's functions can be called."""
+    from numba.core.registry import CPUDispatcher
+
+    kernel = _lti_kernel(pham_plant.options, make_controller(pham, "lqr", dt=0.01))[0]
+    dispatchers = {k: v for k, v in vars(kernel).items() if isinstance(v, CPUDispatcher)}
+    bare = {k for k, v in dispatchers.items() if v.targetoptions.get("no_cpython_wrapper")}
+    assert bare and all(k.startswith("_") for k in bare)
+    assert {"run_block_rk4", "run_one_rk45", "law_step", "law_signals_out", "rhs_one",
+            "rhs_lanes"} <= set(dispatchers) - bare
+
+
 def test_law_records_are_one_importable_class_per_record(pham, rough_pham):
     """Kernel modules of one law (here: with and without friction terms) take the law's records
     as the same classes, attributes of ballbot.fastsim.layouts: numba's disk cache names them

@@ -1,15 +1,14 @@
 """Lotfiani's CTM and SMC controllers in the compiled loop, against the reference and itself.
 
-Tolerances. The compiled step (``lotfiani_update``) evaluates the same generated nominal model
-and the same planner and laws as ``LotfianiController.step``, but solves the two small systems
-of eq. (17) by its own Gaussian elimination and forms ``P^T M P`` with its own loops, where the
-reference calls LAPACK and BLAS: the torques agree to rounding (asserted: 1e-10 relative to
-their size, observed <= 1.1e-14), not bitwise. Those differences then travel through the closed
-loop: states at every controller sample are asserted to 1e-10 absolute over the runs below
-(observed <= 2.2e-15; the loops are stable, so rounding does not grow), torques to 1e-8 N m
-(the SMC's boundary-layer gain eta / phi = 567 and the CTM's k_p scale a state difference into
-the torque; observed <= 7.8e-14). Batch against single runs: bitwise, as for the linear
-controllers.
+Tolerances. The compiled loop runs the controller's law (``ballbot.controllers.laws.lotfiani``)
+printed into its kernel module, the law ``LotfianiController.step`` runs in Python: the same
+operations on the same generated nominal model, so the torques agree to rounding (libm against
+Python's math; asserted: 1e-10 relative to their size, observed 0). The differences of the
+closed loops then come from the plant's arithmetic: states at every controller sample are
+asserted to 1e-10 absolute over the runs below (the loops are stable, so rounding does not
+grow), torques to 1e-8 N m (the SMC's boundary-layer gain eta / phi = 567 and the CTM's k_p
+scale a state difference into the torque). Batch against single runs: bitwise, as for the
+linear controllers.
 """
 
 from __future__ import annotations
@@ -36,7 +35,8 @@ from ballbot.simulation.references import Line
 numba = pytest.importorskip("numba")
 
 from ballbot.fastsim import simulate_batch, simulate_fast  # noqa: E402
-from ballbot.fastsim.compiled import load_kernel, lotfiani_kernel_law  # noqa: E402
+from ballbot.fastsim.batch import controller_law  # noqa: E402
+from ballbot.fastsim.compiled import law_records, load_kernel  # noqa: E402
 from ballbot.fastsim.lotfiani import to_lotfiani_form  # noqa: E402
 from ballbot.models.threed import Ballbot3D  # noqa: E402
 
@@ -59,21 +59,26 @@ def _controller(robot, law, *, limit=None, dt=None, uncertain=False):
 
 
 # --------------------------------------------------------------------------- one step
+def _kernel(robot, ctrl):
+    """The kernel module of a Lotfiani controller and its law's records (one row)."""
+    law, params, _ = controller_law(to_lotfiani_form(ctrl))
+    kernel = load_kernel(Ballbot3D(robot).options, law)
+    return kernel, law_records(kernel, law, [params])
+
+
 @pytest.mark.parametrize("law", ["ctm", "smc"])
 @pytest.mark.parametrize("uncertain", [False, True])
 def test_compiled_step_equals_python_step(cmu, law, uncertain):
-    """lotfiani_update == LotfianiController.step to 1e-10 relative (the solves' rounding).
+    """The kernel's law step == LotfianiController.step to 1e-10 relative (rounding).
 
     With ``uncertain`` the internal model has 0.7 x the masses and friction (eq. 20): the
     compiled step must use the nominal robot's parameters, not the plant's.
     """
     ctrl = _controller(cmu, law, limit=math.inf, uncertain=uncertain)
-    form = to_lotfiani_form(ctrl)
-    kernel = load_kernel(Ballbot3D(cmu).options, lotfiani_kernel_law(form.nominal_options))
+    kernel, rec = _kernel(cmu, ctrl)
+    kernel.law_reset(rec.params, rec.state, 0)
     rng = np.random.default_rng(7)
-    ws = np.empty((8, 5, 5))
-    u_cmd = np.empty(2)
-    u_ctl = np.empty(2)
+    u = np.empty(2)
     worst = 0.0
     for _ in range(200):
         y = rng.normal(size=10) * np.array([2.0, 2.0, 0.2, 0.2, 3.0, 1.0, 1.0, 1.0, 1.0, 1.0])
@@ -81,26 +86,24 @@ def test_compiled_step_equals_python_step(cmu, law, uncertain):
                               velocity=rng.normal(size=2) * 0.5)
         r = np.array([*ref.position, *ref.velocity, 0.0, 0.0])
         expected = ctrl.step(0.0, y, ref)
-        assert kernel.lotfiani_update(y, r, form.real, form.nominal, ws, u_cmd, u_ctl)
+        kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
         scale = np.max(np.abs(expected))
-        worst = max(worst, float(np.max(np.abs(u_cmd - expected)) / scale))
-        np.testing.assert_array_equal(u_ctl, u_cmd)  # no limit
+        worst = max(worst, float(np.max(np.abs(u - expected)) / scale))
     assert worst < 1e-10
 
 
 def test_compiled_step_clips_to_the_controller_limit(cmu):
     ctrl = _controller(cmu, "smc", limit=0.5)
-    form = to_lotfiani_form(ctrl)
-    kernel = load_kernel(Ballbot3D(cmu).options, lotfiani_kernel_law(form.nominal_options))
+    kernel, rec = _kernel(cmu, ctrl)
     y = np.zeros(10)
     y[2] = 0.2
-    u_cmd, u_ctl = np.empty(2), np.empty(2)
-    assert kernel.lotfiani_update(y, np.zeros(6), form.real, form.nominal, np.empty((8, 5, 5)),
-                                  u_cmd, u_ctl)
+    u = np.empty(2)
+    kernel.law_step(rec.params, rec.state, rec.work, y, np.zeros(6), u, rec.signals, 0)
     expected = ctrl.step(0.0, y, ReferenceSample())
-    assert np.max(np.abs(u_cmd)) > 0.5
-    np.testing.assert_array_equal(u_ctl, np.clip(u_cmd, -0.5, 0.5))
-    np.testing.assert_allclose(u_ctl, expected, rtol=1e-10, atol=0.0)
+    demand = rec.signals.demand[0]  # the torques before the clip
+    assert np.max(np.abs(demand)) > 0.5
+    np.testing.assert_array_equal(u, np.clip(demand, -0.5, 0.5))
+    np.testing.assert_allclose(u, expected, rtol=1e-10, atol=0.0)
 
 
 # --------------------------------------------------------------------------- closed loop
@@ -131,6 +134,11 @@ def test_rk4_equals_reference_at_every_sample(cmu, scenario, law):
         assert np.any(clipped[ref.time > 0.5])
     assert np.max(np.abs(ref.states[:, 5:7])) > 0.05  # the robot moved: not a trivial match
     assert fast.controller_name == ref.controller_name == f"lotfiani-{law}"
+    # the law's signals at every sample (planner output, v, sliding variables, demand), named
+    # as the reference names them; nan where the law gives nan (the CTM's s)
+    assert list(fast.signals) == list(ref.signals) and "phi_des" in fast.signals
+    for key, values in ref.signals.items():
+        np.testing.assert_allclose(fast.signals[key], values, rtol=1e-8, atol=1e-8, err_msg=key)
 
 
 def test_rk45_equals_reference_at_tight_tolerance(cmu):

@@ -529,20 +529,23 @@ class _Loop:
     name: str
 
 
-def _compiled_loop(lti: Any, options: Any) -> _Loop:
-    """The controller sample of the compiled loop: the law printed into its kernel module."""
+def _compiled_loop(form: Any, options: Any) -> _Loop:
+    """The controller sample of the compiled loop: the law printed into its kernel module.
+
+    ``form``: a linear form or a Lotfiani form (:func:`ballbot.fastsim.batch.fast_controller`).
+    """
     from ballbot.fastsim.batch import controller_law
     from ballbot.fastsim.compiled import law_records, load_kernel
 
-    law, params, _ = controller_law(lti)
+    law, params, definition = controller_law(form)
     kernel = load_kernel(options, law)
-    u = np.zeros(lti.n_u)
+    u = np.zeros(definition.n_u)
     # One sample on scratch records now, so that the JIT compile (or the load of numba's
     # cache) is not timed as part of the first sample.
     scratch = law_records(kernel, law, [params])
     kernel.law_reset(scratch.params, scratch.state, 0)
-    kernel.law_step(scratch.params, scratch.state, scratch.work, np.zeros(lti.n_y), np.zeros(6),
-                    u.copy(), scratch.signals, 0)
+    kernel.law_step(scratch.params, scratch.state, scratch.work, np.zeros(definition.n_y),
+                    np.zeros(definition.n_r), u.copy(), scratch.signals, 0)
     rec = law_records(kernel, law, [params])
     kernel.law_reset(rec.params, rec.state, 0)
 
@@ -550,7 +553,7 @@ def _compiled_loop(lti: Any, options: Any) -> _Loop:
         kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
         return u.copy(), u.copy()
 
-    return _Loop(step, f"{lti.name} (compiled)")
+    return _Loop(step, f"{form.name} (compiled)")
 
 
 def _python_loop(controller: Any) -> _Loop:
@@ -603,9 +606,10 @@ def simulate_mujoco(
     fall_tilt : float or None
         Tilt that stops the run as fallen [rad], checked at the controller samples.
     compiled : bool, optional
-        Run the controller sample in the fast path's compiled code (needs numba and a
-        controller with a linear form, :func:`ballbot.fastsim.to_linear_controller`): True,
-        False (the controller's Python ``step``), or None (compiled when possible).
+        Run the controller sample in the fast path's compiled code (the law printed into the
+        kernel module; needs numba and a controller the compiled loop runs,
+        :func:`ballbot.fastsim.batch.fast_controller`): True, False (the controller's Python
+        ``step``), or None (compiled when possible).
     sim : MujocoBallbot, optional
         A compiled model to reuse (``settings`` are then ignored); built otherwise.
     **settings
@@ -699,17 +703,18 @@ def _controller_loop(controller: Any, compiled: bool | None) -> _Loop:
     if compiled is False:
         return _python_loop(controller)
     try:
-        from ballbot.fastsim import require_numba, to_linear_controller
+        from ballbot.fastsim import require_numba
+        from ballbot.fastsim.batch import fast_controller
         from ballbot.models.threed import ModelOptions
 
-        lti = to_linear_controller(controller)
+        form = fast_controller(controller)
         require_numba()
     except ImportError:
         if compiled:
             raise
         return _python_loop(controller)
-    except BallbotInputError:  # no linear form (NotLinearError)
+    except BallbotInputError:  # no compiled form (NotLinearError, a prescribed body reference)
         if compiled:
             raise
         return _python_loop(controller)
-    return _compiled_loop(lti, ModelOptions(friction=False))
+    return _compiled_loop(form, ModelOptions(friction=False))

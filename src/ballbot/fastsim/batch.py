@@ -46,13 +46,11 @@ from ballbot.fastsim.compiled import (
     kernel_law,
     law_records,
     load_kernel,
-    lotfiani_kernel_law,
     require_numba,
     rk4_substeps_for,
 )
 from ballbot.fastsim.layouts import Disturbances, Grid, Outcome, Record, Rk45, Runs
 from ballbot.fastsim.linear_controller import LinearController, to_linear_controller
-from ballbot.fastsim.lotfiani import FIELDS as LOTFIANI_FIELDS
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.sensors import prepare_hardware
 from ballbot.models.states import N_X, STATE_NAMES
@@ -255,7 +253,7 @@ def _run_limits(context: dict[str, Any], i: int) -> dict[str, Any]:
 def _own_limit(ctrl: LinearController | LotfianiForm) -> Any:
     """The limit a controller form clips its outputs to [N m] (inf: none)."""
     if isinstance(ctrl, LotfianiForm):
-        return ctrl.real[LOTFIANI_FIELDS.index("torque_limit")]
+        return ctrl.torque_limit
     return ctrl.u_max
 
 
@@ -377,14 +375,13 @@ def fast_controller(controller: Any, robot: Any = None) -> LinearController | Lo
 def controller_law(ctrl: LinearController | LotfianiForm) -> tuple[KernelLaw, Any, Any]:
     """The kernel's law, the parameter record and the law definition of a compiled form.
 
-    A linear form runs the LTI law (:func:`ballbot.controllers.lti.lti_law`); a Lotfiani form
-    the hand-written kernel variant (:func:`~ballbot.fastsim.compiled.lotfiani_kernel_law`,
-    definition None: no signals).
+    A linear form runs the LTI law (:func:`ballbot.controllers.lti.lti_law`), a Lotfiani form
+    its own law (:mod:`ballbot.controllers.laws.lotfiani`).
     """
     if isinstance(ctrl, LotfianiForm):
-        law = lotfiani_kernel_law(ctrl.nominal_options)
-        return law, law.params.make(lf=ctrl.real, lfp=ctrl.nominal), None
-    definition, params = lti_law(ctrl)
+        definition, params = ctrl.definition, ctrl.params
+    else:
+        definition, params = lti_law(ctrl)
     return kernel_law(definition), params, definition
 
 

@@ -78,12 +78,10 @@ INSTALL_HINT = ("the compiled fast path needs numba: pip install 'ballbot[fast]'
 _HERE = Path(__file__).parent
 _KERNEL_DIR = _HERE / "kernel"
 # What the printed text depends on besides the model and the law: part of the kernel key.
-_SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "lotfiani.py")
-# The law's functions allocate nothing (the law subset): no reference counting; only its entry
-# points (called from Python by the MuJoCo cross-check and the tests) get a CPython wrapper.
-_LAW_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
-                 'no_cpython_wrapper=True)')
-_LAW_ENTRY_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
+_SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py")
+# The law's functions allocate nothing (the law subset): no reference counting.
+_LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
+_LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 
@@ -115,8 +113,6 @@ class KernelLaw:
         Returns the block's text (functions, the records' fields, the ``law_*`` names).
     params, state, work, signals : Layout
         The records (passed to the kernel as their :func:`ballbot.fastsim.layouts.record_class`).
-    tag : str
-        Extra part of the file name (the variant's model structure), may be empty.
     """
 
     name: str
@@ -126,7 +122,6 @@ class KernelLaw:
     state: Layout
     work: Layout
     signals: Layout
-    tag: str = ""
 
     @property
     def layouts(self) -> tuple[Layout, Layout, Layout, Layout]:
@@ -194,54 +189,6 @@ def kernel_law(definition: LawDefinition) -> KernelLaw:
     )
     digest = hashlib.sha256(text.encode()).hexdigest()
     return KernelLaw(definition.name, digest, lambda: text, *layouts)
-
-
-@functools.lru_cache(maxsize=8)
-def lotfiani_kernel_law(nominal: ModelOptions) -> KernelLaw:
-    """The kernel's law block of Lotfiani's controllers with internal models of one structure.
-
-    Hand-written kernel code (``kernel/lotfiani_legacy.py``) with the nominal model's generated
-    ``mass_matrix``, ``forcing`` and ``drive_jacobian`` printed as ``nom_*``; the internal model
-    may lack friction terms the plant has, but has 5 DOF (it neglects the ball's spin).
-    """
-    from ballbot.fastsim.lotfiani import FIELDS, N_PEAKS, kernel_constants
-    from ballbot.fastsim.model_source import JIT_LINE, model_module_text, tuple_function_source
-    from ballbot.law.layout import Field, Layout
-    from ballbot.models import threed
-    from ballbot.models.states import IX
-
-    if nominal.n_q != 5:
-        raise BallbotInputError("the Lotfiani controller's internal model must have 5 DOF")
-    n_p = len(threed.PARAMETER_NAMES)
-    params = Layout("LotfianiKernelParams", "params", [
-        Field("lf", (len(FIELDS) - 1 + N_PEAKS,), "", "gains, planner and limit (FIELDS)"),
-        Field("lfp", (n_p + 31,), "", "nominal parameters, W^T and P")])
-    state = Layout("LotfianiKernelState", "state", [])
-    work = Layout("LotfianiKernelWork", "work", [
-        Field("ws", (8, 5, 5), "", "scratch of lotfiani_update"),
-        Field("u_cmd", (2,), "N m", "torques before the clip")])
-    signals = Layout("LotfianiKernelSignals", "signals", [])
-
-    @functools.cache  # read once: load_kernel reads it before it takes the model cache's lock
-    def source() -> str:
-        model_file, text = model_module_text(nominal)
-        legacy, _ = _part(_KERNEL_DIR / "lotfiani_legacy.py")
-        return (
-            f"# The controller: Lotfiani's CTM / SMC (kernel/lotfiani_legacy.py) on the nominal "
-            f"model (friction={nominal.friction}; generated from {model_file}).\n"
-            + kernel_constants()
-            + f"I_PHID, I_THETAD = {IX['phi_dot']}, {IX['theta_dot']}\n"
-            + _record_fields((params, state, work, signals)) + "\n\n"
-            + tuple_function_source(text, "mass_matrix", JIT_LINE, "nom_mass_matrix") + "\n\n"
-            + tuple_function_source(text, "forcing", JIT_LINE, "nom_forcing") + "\n\n"
-            + tuple_function_source(text, "drive_jacobian", JIT_LINE, "nom_drive_jacobian")
-            + "\n\n" + legacy + "\n\nlaw_reset = lotfiani_reset\nlaw_step = lotfiani_step\n\n\n"
-            + _signals_out_source(signals)
-        )
-
-    digest = hashlib.sha256(f"lotfiani-legacy:{nominal.key()}".encode()).hexdigest()
-    return KernelLaw("lotfiani", digest, source, params, state, work, signals,
-                     tag="fric" if nominal.friction else "nofric")
 
 
 def law_records(kernel: ModuleType, law: KernelLaw, params: Sequence[Any]) -> Any:
@@ -386,9 +333,8 @@ _KERNELS: dict[str, ModuleType] = {}
 
 def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int) -> str:
     """File name prefix of a kernel module in the model cache."""
-    prefix = (f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}_{lanes}_"
-              f"{law.name}")
-    return prefix + (f"_{law.tag}" if law.tag else "")
+    return (f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}_{lanes}_"
+            f"{law.name}")
 
 
 def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> ModuleType:

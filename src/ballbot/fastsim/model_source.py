@@ -34,9 +34,7 @@ _ARRAYS = ("x", "T", "Q", "p")
 _LANE_CALLS = ("sin", "cos")      # arguments must be inputs: evaluated first, per lane
 _SCALAR_CALLS = ("tanh", "tan")   # any argument: evaluated per lane between two vector loops
 JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True)'
-"""The decorator line of the printed model functions that are called from Python too."""
-INNER_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, no_cpython_wrapper=True)'
-"""The decorator line of those called from compiled code only (no CPython wrapper to compile)."""
+"""The decorator line of the printed model functions."""
 _JIT_LINE = JIT_LINE
 _MATH_NAMES = {"sin", "cos", "tan", "tanh", "sqrt"}
 
@@ -83,7 +81,7 @@ class _Rhs:
 
     def prepare_source(self) -> str:
         """``prepare_parameters(p, px)``: px = [p, the hoisted values]."""
-        lines = [INNER_JIT_LINE, "def prepare_parameters(p, px):",
+        lines = [_JIT_LINE, "def prepare_parameters(p, px):",
                  '    """px = [p, the parameter-only subexpressions of rhs]."""',
                  f"    for i in range({self.n_p}):", "        px[i] = p[i]"]
         need = set().union(*(_names(s.value) for s in self.hoisted))
@@ -184,7 +182,7 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int) -> tuple[str, int]:
         return f"W[{row * L} + j]"
 
     ind = "        "
-    lines = [INNER_JIT_LINE, "def rhs_lanes(x, T, Q, p, dx, W):",
+    lines = [_JIT_LINE, "def rhs_lanes(x, T, Q, p, dx, W):",
              f'    """State derivatives of {L} rollouts, lane-minor (W: {rows} x {L} scratch)."""']
     # (A) sin / cos of the inputs, per lane
     if trig:
@@ -301,6 +299,6 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str]) -> st
         + consts + "\n\n" + rhs.prepare_source() + "\n\n" + rhs_one_source(rhs) + "\n\n"
         + step_src + "\n\n"
         + lanes_src + "\n\n"
-        + INNER_JIT_LINE + "\n" + ext + "\n\n\n"
-        + tuple_function_source(text, "drive_jacobian", INNER_JIT_LINE) + "\n"
+        + _JIT_LINE + "\n" + ext + "\n\n\n"
+        + tuple_function_source(text, "drive_jacobian", _JIT_LINE) + "\n"
     )

@@ -15,9 +15,11 @@ from numba import njit
 
 from ballbot.fastsim.kernel.generated import N_Q, external_jacobians, rhs_one
 
-# Functions called from Python (the loops; a few tests call the model's and the law's) get a
-# CPython wrapper, the others none: numba would compile one per function, unboxing every argument
-# (a named tuple of arrays: dozens of calls), which took 12 % of the first compile (measured).
+# The template's own functions (names with a leading underscore) are called from compiled code
+# only and get no CPython wrapper: numba would compile one per function, unboxing every argument
+# (a named tuple of arrays: dozens of calls), which took about 12 % of the first compile. Such a
+# function cannot be called from Python (numba crashes the interpreter): call the entry points
+# (``_JIT_ENTRY``: the loops) and the printed model and law functions, which keep theirs.
 _JIT_ENTRY = dict(cache=True, error_model="numpy", nogil=True)
 _JIT = dict(_JIT_ENTRY, no_cpython_wrapper=True)
 # For leaf functions that only read and write the arrays they are given and allocate nothing:

@@ -25,10 +25,6 @@ N_Y = 10
 LANES = 16
 W_ROWS = 1
 I_X, I_Y, I_PHI, I_THETA, I_PSI, I_XD, I_YD, I_PSID = 0, 1, 2, 3, 4, 5, 6, 9
-# only in the kernel variant of Lotfiani's controllers (kernel/lotfiani_legacy.py)
-I_PHID, I_THETAD = 7, 8
-LF_LAW, LF_K_P, LF_K_V, LF_LAMBDA, LF_ETA, LF_BOUNDARY_LAYER, LF_ERROR_SCALE = range(7)
-LF_RATE_SCALE, LF_BALL_RADIUS, LF_TORQUE_LIMIT, LF_PEAKS = range(7, 11)
 
 
 @njit
@@ -88,22 +84,3 @@ def law_signals_out(signals, row, out):
     """out = the entries of row ``row`` of the signal record, field by field, in order."""
     raise NotImplementedError
 
-
-# only in the kernel variant of Lotfiani's controllers (kernel/lotfiani_legacy.py): the
-# controller's internal (nominal) model, evaluated with lfp = [p (N_P), W^T, P]
-@njit
-def nom_mass_matrix(x, p):
-    """Lower triangle of the nominal model's M (5 x 5), row by row, as floats."""
-    raise NotImplementedError
-
-
-@njit
-def nom_forcing(x, T, p):
-    """The nominal model's F(x, T) (5), as floats."""
-    raise NotImplementedError
-
-
-@njit
-def nom_drive_jacobian(x, p):
-    """The nominal model's A = d omega_rel / d q_dot, 3 x 5 row-major, as floats."""
-    raise NotImplementedError
