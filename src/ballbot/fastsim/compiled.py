@@ -82,6 +82,11 @@ _SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py")
 # The law's functions allocate nothing (the law subset): no reference counting.
 _LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
+# A helper that takes a record is inlined into its caller (numba's own inlining, before typing):
+# a call passes a record as all its arrays, hundreds of words, which made Lotfiani's printed
+# law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
+_LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+                        'inline="always")')
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 
@@ -172,17 +177,26 @@ def kernel_law(definition: LawDefinition) -> KernelLaw:
     The printed text does not depend on the sizes of the records (the loops read them from the
     arrays), so one kernel module serves every controller of the law.
     """
+    from ballbot.law.types import RECORD_TYPES
     from ballbot.targets.numba_source import law_numba_source, printed_name
 
     prefix = definition.name
     layouts = (definition.params, definition.state, definition.work, definition.signals)
     origin = ", ".join(m.__name__ for m in definition.modules)
+    functions = law_numba_source(definition, prefix, jit_line=_LAW_JIT_LINE,
+                                 entry_jit_line=_LAW_ENTRY_JIT_LINE)
+    src = definition.source
+    entries = (definition.reset_name, definition.step_name)
+    for name in src.reachable(entries):
+        fn = src.functions[name]
+        if name not in entries and any(fn.annotation(a) in RECORD_TYPES for a in fn.arg_names):
+            line = f"{_LAW_JIT_LINE}\ndef {printed_name(prefix, name)}("
+            functions = functions.replace(line, line.replace(_LAW_JIT_LINE, _LAW_INLINE_JIT_LINE))
     text = (
         f"# The controller: law {definition.name!r} ({definition.doc}), printed from its "
         f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"
         + _record_fields(layouts) + "\n\n"
-        + law_numba_source(definition, prefix, jit_line=_LAW_JIT_LINE,
-                           entry_jit_line=_LAW_ENTRY_JIT_LINE) + "\n\n"
+        + functions + "\n\n"
         + f"law_reset = {printed_name(prefix, definition.reset_name)}\n"
         + f"law_step = {printed_name(prefix, definition.step_name)}\n\n\n"
         + _signals_out_source(definition.signals)
