@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ballbot.fastsim.kernel.common import _JIT_ENTRY, _cos_product, _tilt_bound
+from ballbot.fastsim.kernel.common import _JIT_ENTRY, _JIT_NO_RC, _cos_product, _tilt_bound
 from ballbot.fastsim.kernel.controller import _controller_reset, _controller_sample, _record
 from ballbot.fastsim.kernel.crossing import _crossing
 from ballbot.fastsim.kernel.generated import (
@@ -57,6 +57,17 @@ from ballbot.fastsim.layouts import Active, Rk45Work, StepContext
 
 
 # --------------------------------------------------------------------------- fixed-step RK4
+@njit(**_JIT_NO_RC)
+def _stop_lane(L, j, code, t, status, t_end, alive, x):
+    """Lane j of a block stops at time t with status ``code``; its entries of the lane-minor
+    state are zeroed (the lane goes on computing zeros with the others: no branch per lane)."""
+    status[j] = code
+    t_end[j] = t
+    alive[j] = False
+    for i in range(N_X):
+        x[i * L + j] = 0.0
+
+
 @njit(**_JIT_ENTRY)
 def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out, rec, hw):
     """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
@@ -133,12 +144,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                     _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
             nrows[j] = 1
             last_t[j] = 0.0
-            status[j] = FELL
-            t_end[j] = 0.0
-            alive[j] = False
+            _stop_lane(L, j, FELL, 0.0, status, t_end, alive, x)
             n_alive -= 1
-            for i in range(n_x):
-                x[i * L + j] = 0.0
     for k in range(i0, i1):
         if n_alive == 0:
             break
@@ -160,12 +167,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                         _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
                 nrows[j] += 1
                 last_t[j] = t_k
-                status[j] = FAILED
-                t_end[j] = t_k
-                alive[j] = False
+                _stop_lane(L, j, FAILED, t_k, status, t_end, alive, x)
                 n_alive -= 1
-                for i in range(n_x):
-                    x[i * L + j] = 0.0
                 continue
             for i in range(n_u):
                 u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i])
@@ -270,12 +273,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                             if not math.isfinite(mem.zwn[j, i]):
                                 finite = False
                     if not finite:
-                        status[j] = DIVERGED
-                        t_end[j] = t
-                        alive[j] = False
+                        _stop_lane(L, j, DIVERGED, t, status, t_end, alive, x)
                         n_alive -= 1
-                        for i in range(n_x):
-                            x[i * L + j] = 0.0
                         continue
                     # tilt <= |phi| + |theta| (triangle inequality on the sphere): below the
                     # bound the step can neither fall nor raise the peak tilt.
@@ -310,12 +309,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                                         mem.zw[j, i] = mem.zwn[j, i]
                             cmin[j] = min(cmin[j], _cos_product(xs[j, I_PHI], xs[j, I_THETA]))
                             nsteps[j] += 1
-                            status[j] = FELL
-                            t_end[j] = t + sc
-                            alive[j] = False
+                            _stop_lane(L, j, FELL, t + sc, status, t_end, alive, x)
                             n_alive -= 1
-                            for i in range(n_x):
-                                x[i * L + j] = 0.0
                             continue
                         if cp < cmin[j]:
                             cmin[j] = cp
