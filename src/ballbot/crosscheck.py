@@ -529,33 +529,31 @@ class _Loop:
     name: str
 
 
-def _compiled_loop(lti: Any, options: Any) -> _Loop:
-    from ballbot.fastsim import load_kernel
+def _compiled_loop(form: Any, options: Any) -> _Loop:
+    """The controller sample of the compiled loop: the law printed into its kernel module.
 
-    kernel = load_kernel(options)
-    from ballbot.fastsim.linear_controller import kernel_arrays
+    ``form``: a linear form or a Lotfiani form (:func:`ballbot.fastsim.batch.fast_controller`).
+    """
+    from ballbot.fastsim.batch import controller_law
+    from ballbot.fastsim.compiled import law_records, load_kernel
 
-    a = kernel_arrays(lti)
-    xc = np.zeros(lti.n_c)
-    w = np.empty(lti.n_w)
-    xh, dxc = np.empty(max(lti.n_c, 1)), np.empty(max(lti.n_c, 1))
-    u_cmd, u = np.zeros(lti.n_u), np.zeros(lti.n_u)
-    first = [True]
-    # One call on scratch copies now, so that the JIT compile (or the load of numba's cache)
-    # is not timed as part of the first sample.
-    kernel.controller_update(True, np.zeros(lti.n_y), np.zeros(6), xc.copy(), a["c_ad"],
-                             a["c_b"], a["c_c"], a["c_d"], a["c_u0"], a["c_umax"], a["c_aw"],
-                             a["c_xc0"], a["c_x0"], a["c_flags"], a["c_pair"], w.copy(),
-                             xh.copy(), dxc.copy(), u_cmd.copy(), u.copy())
+    law, params, definition = controller_law(form)
+    kernel = load_kernel(options, law)
+    u = np.zeros(definition.n_u)
+    # One sample on scratch records now, so that the JIT compile (or the load of numba's
+    # cache) is not timed as part of the first sample.
+    scratch = law_records(kernel, law, [params])
+    kernel.law_reset(scratch.params, scratch.state, 0)
+    kernel.law_step(scratch.params, scratch.state, scratch.work, np.zeros(definition.n_y),
+                    np.zeros(definition.n_r), u.copy(), scratch.signals, 0)
+    rec = law_records(kernel, law, [params])
+    kernel.law_reset(rec.params, rec.state, 0)
 
     def step(t: float, y: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        kernel.controller_update(first[0], y, r, xc, a["c_ad"], a["c_b"], a["c_c"], a["c_d"],
-                                 a["c_u0"], a["c_umax"], a["c_aw"], a["c_xc0"], a["c_x0"],
-                                 a["c_flags"], a["c_pair"], w, xh, dxc, u_cmd, u)
-        first[0] = False
-        return u_cmd.copy(), u.copy()
+        kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
+        return u.copy(), u.copy()
 
-    return _Loop(step, f"{lti.name} (compiled)")
+    return _Loop(step, f"{form.name} (compiled)")
 
 
 def _python_loop(controller: Any) -> _Loop:
@@ -608,9 +606,10 @@ def simulate_mujoco(
     fall_tilt : float or None
         Tilt that stops the run as fallen [rad], checked at the controller samples.
     compiled : bool, optional
-        Run the controller sample in the fast path's compiled code (needs numba and a
-        controller with a linear form, :func:`ballbot.fastsim.to_linear_controller`): True,
-        False (the controller's Python ``step``), or None (compiled when possible).
+        Run the controller sample in the fast path's compiled code (the law printed into the
+        kernel module; needs numba and a controller the compiled loop runs,
+        :func:`ballbot.fastsim.batch.fast_controller`): True, False (the controller's Python
+        ``step``), or None (compiled when possible).
     sim : MujocoBallbot, optional
         A compiled model to reuse (``settings`` are then ignored); built otherwise.
     **settings
@@ -704,17 +703,18 @@ def _controller_loop(controller: Any, compiled: bool | None) -> _Loop:
     if compiled is False:
         return _python_loop(controller)
     try:
-        from ballbot.fastsim import require_numba, to_linear_controller
+        from ballbot.fastsim import require_numba
+        from ballbot.fastsim.batch import fast_controller
         from ballbot.models.threed import ModelOptions
 
-        lti = to_linear_controller(controller)
+        form = fast_controller(controller)
         require_numba()
     except ImportError:
         if compiled:
             raise
         return _python_loop(controller)
-    except BallbotInputError:  # no linear form (NotLinearError)
+    except BallbotInputError:  # no compiled form (NotLinearError, a prescribed body reference)
         if compiled:
             raise
         return _python_loop(controller)
-    return _compiled_loop(lti, ModelOptions(friction=False))
+    return _compiled_loop(form, ModelOptions(friction=False))
