@@ -86,8 +86,10 @@ def test_degrees_only_for_display():
     assert plotting._display(np.array([1.0]), "m")[1] == "m"
 
 
-def test_result_plot_method(results, tmp_path):
-    paths = results[0].plot(tmp_path)
+def test_front_door_plot_result(results, tmp_path):
+    import ballbot as bb
+
+    paths = bb.plot_result(results[0], tmp_path)
     assert all(_is_png(p) for p in paths.values())
 
 

@@ -14,9 +14,9 @@ The front door, after python-control's ``import control as ct``::
 
 The verbs: :func:`load_robot`, :func:`load_scenario`, :func:`make_plant`, :func:`linearize`,
 :func:`design`, :func:`make_controller`, :func:`simulate`, :func:`run_scenario`,
-:func:`summary_metrics`, :func:`export_c` (a controller as a C99 library); the references and
-disturbances :func:`simulate` takes (:class:`Hold`,
-:class:`Step`, :class:`Ramp`, :class:`Waypoints`, :class:`ForceImpulse`, :class:`TorquePulse`);
+:func:`summary_metrics`, :func:`plot_result`, :func:`export_c` (a controller as a C99
+library); the references and disturbances :func:`simulate` takes (:class:`Hold`, :class:`Step`,
+:class:`Ramp`, :class:`Waypoints`, :class:`ForceImpulse`, :class:`TorquePulse`);
 and :class:`BallbotInputError`, the one error a user's mistake raises. Everything else lives in
 the submodules (``ballbot.models``, ``ballbot.controllers``, ``ballbot.simulation``, ...).
 
@@ -39,6 +39,7 @@ _SOURCES: dict[str, str] = {
     "simulate": "ballbot.simulation.loop",
     "run_scenario": "ballbot.scenarios",
     "summary_metrics": "ballbot.metrics",
+    "plot_result": "ballbot.plotting",
     "export_c": "ballbot.targets.sil",
     "Hold": "ballbot.simulation.references",
     "Step": "ballbot.simulation.references",

@@ -569,7 +569,7 @@ class NewtonEulerBallbot:
 
     def linearize(self, x0: np.ndarray | None = None, u0: np.ndarray | None = None) -> Any:
         """:meth:`jacobians` as a :class:`ballbot.analysis.linearize.LinearModel`."""
-        from ballbot.analysis.linearize import LinearModel
+        from ballbot.core.linear import LinearModel
 
         x0 = np.zeros(states.N_X) if x0 is None else np.asarray(x0, dtype=float)
         u0 = np.zeros(len(self.inputs)) if u0 is None else np.asarray(u0, dtype=float)

@@ -68,7 +68,7 @@ from ballbot.models.states import COORDINATES, STATE, Signal, actuator_signals
 from ballbot.params import DirectDrive, RobotParams
 
 if TYPE_CHECKING:
-    from ballbot.analysis.linearize import LinearModel
+    from ballbot.core.linear import LinearModel
 
 CONSTRAINT_SETS = ("package", "lotfiani", "lotfiani-sphere")
 """Constraint sets: the package's (ball spin about the world vertical zero; 5 DOF), Lotfiani's
@@ -808,7 +808,7 @@ class NonholonomicBallbot:
         -------
         LinearModel
         """
-        from ballbot.analysis.linearize import LinearModel, finite_difference_jacobians
+        from ballbot.core.linear import LinearModel, finite_difference_jacobians
 
         x0 = np.zeros(10) if x0 is None else np.asarray(x0, dtype=float)
         u0 = np.zeros(len(self.inputs)) if u0 is None else np.asarray(u0, dtype=float)

@@ -73,7 +73,7 @@ from ballbot.params import DirectDrive, RobotParams
 if TYPE_CHECKING:
     import sympy as sp
 
-    from ballbot.analysis.linearize import LinearModel
+    from ballbot.core.linear import LinearModel
 
 #: Symbolic parameters of the derivation, in the order of the numeric parameter vector.
 PARAMETERS: tuple[Signal, ...] = (
@@ -702,7 +702,7 @@ class PlanarPlant:
         LinearModel
             A (10, 10), B (10, n_inputs), with this plant's state and input signals.
         """
-        from ballbot.analysis.linearize import LinearModel
+        from ballbot.core.linear import LinearModel
 
         x0 = np.zeros(states.N_X) if x0 is None else np.asarray(x0, dtype=float)
         u0 = np.zeros(len(self.inputs)) if u0 is None else np.asarray(u0, dtype=float)

@@ -14,17 +14,7 @@ tilts the top of the body towards -y, theta > 0 towards +x.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True)
-class Signal:
-    """A named signal with its unit and meaning."""
-
-    name: str
-    unit: str
-    description: str
-
+from ballbot.core.signals import Signal
 
 COORDINATES: tuple[Signal, ...] = (
     Signal("x", "m", "ball centre position along world x"),

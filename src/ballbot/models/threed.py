@@ -46,7 +46,7 @@ from ballbot.models.states import STATE, Signal, actuator_signals
 from ballbot.params import DirectDrive, RobotParams
 
 if TYPE_CHECKING:
-    from ballbot.analysis.linearize import LinearModel
+    from ballbot.core.linear import LinearModel
 
 BALL_SPIN_OPTIONS = ("neglected", "free")
 
@@ -696,7 +696,7 @@ class Ballbot3D:
         LinearModel
             A (n_x, n_x), B (n_x, n_inputs), with this plant's state and input signals.
         """
-        from ballbot.analysis.linearize import LinearModel
+        from ballbot.core.linear import LinearModel
 
         x0 = np.zeros(self._nx) if x0 is None else np.asarray(x0, dtype=float)
         u0 = np.zeros(len(self.inputs)) if u0 is None else np.asarray(u0, dtype=float)

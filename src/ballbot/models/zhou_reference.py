@@ -53,7 +53,7 @@ import numpy as np
 from ballbot.params import OmniwheelDrive, RobotParams
 
 if TYPE_CHECKING:
-    from ballbot.analysis.linearize import LinearModel
+    from ballbot.core.linear import LinearModel
 
 SQ2 = math.sqrt(2.0)
 SQ3 = math.sqrt(3.0)

@@ -12,7 +12,6 @@ All values are SI (m, rad, s, N m); plots convert angles to degrees, files keep 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -280,12 +279,6 @@ class SimResult:
         cols = self.columns()
         data = {f"{n} [{u or '-'}]": v for n, u, v in cols[1:]}
         return pd.DataFrame(data, index=pd.Index(self.time, name="t [s]"))
-
-    def plot(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write the standard plots into ``out_dir``; see :func:`ballbot.plotting.plot_result`."""
-        from ballbot.plotting import plot_result
-
-        return plot_result(self, out_dir)
 
     def __repr__(self) -> str:
         return (
