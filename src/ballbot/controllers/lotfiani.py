@@ -57,7 +57,7 @@ from ballbot.controllers.fuzzy import (
     DEFAULT_RATE_SCALE,
     FuzzyPlanner,
 )
-from ballbot.controllers.registry import ControllerKind, register
+from ballbot.controllers.kind import ControllerKind
 from ballbot.errors import BallbotInputError
 from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
@@ -801,13 +801,13 @@ def _build(design: Any, robot: RobotParams, torque_limit: float | None) -> Any:
     return LotfianiController(design, robot, torque_limit=torque_limit)
 
 
-register(ControllerKind(
+KINDS = (ControllerKind(
     "lotfiani-ctm",
     "Lotfiani et al.: fuzzy planner + computed-torque body-angle control (partial feedback "
     "linearisation, eq. 16-17)", _parse_ctm, _design_ctm, _build, default_dt=DEFAULT_DT,
-    design_model="3d"))
-register(ControllerKind(
+    design_model="3d"), ControllerKind(
     "lotfiani-smc",
     "Lotfiani et al.: fuzzy planner + sliding-mode body-angle control with boundary layer "
     "(eq. 18-19)", _parse_smc, _design_smc, _build, default_dt=DEFAULT_SMC_DT,
     design_model="3d"))
+"""The kinds this module adds to :data:`ballbot.controllers.registry.CONTROLLERS`."""

@@ -16,46 +16,19 @@ this table, so a controller added here is available everywhere. Each kind has
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ballbot.controllers import lotfiani, zhou
+from ballbot.controllers.kind import ControllerKind
 from ballbot.errors import BallbotInputError
 from ballbot.models.factory import MODELS, make_plant  # noqa: F401  (MODELS: re-exported)
 from ballbot.models.states import N_X
 from ballbot.params import RobotParams
 from ballbot.yamlfields import Fields
-
-
-@dataclass(frozen=True)
-class ControllerKind:
-    """One controller kind.
-
-    Attributes
-    ----------
-    name : str
-        The name used in scenario files and on the command line.
-    description : str
-        One line for listings.
-    parse, design, build : callable
-        See the module docstring.
-    default_dt : float
-        Sample period [s] when none is given.
-    design_model : str
-        The model its design uses by default (``"planar"`` or ``"3d"``).
-    """
-
-    name: str
-    description: str
-    parse: Callable[[RobotParams, Fields], dict[str, Any]]
-    design: Callable[[RobotParams, str, dict[str, Any], float], Any]
-    build: Callable[[Any, RobotParams, float | None], Any]
-    default_dt: float = 0.01
-    design_model: str = "3d"
-
 
 CONTROLLERS: dict[str, ControllerKind] = {}
 
@@ -258,5 +231,5 @@ register(ControllerKind("pham-double-loop",
 register(ControllerKind("lqr", "discrete LQR on the full linearization at upright (baseline)",
                         _parse_lqr, _design_lqr, _build_lqr, default_dt=0.01,
                         design_model="3d"))
-import ballbot.controllers.lotfiani  # noqa: E402, F401  (registers its kinds)
-import ballbot.controllers.zhou  # noqa: E402, F401  (registers its kinds)
+for _kind in (*lotfiani.KINDS, *zhou.KINDS):
+    register(_kind)

@@ -43,9 +43,9 @@ from typing import Any, Protocol
 import numpy as np
 
 from ballbot.controllers.discrete import zoh
+from ballbot.controllers.kind import ControllerKind
 from ballbot.controllers.lqr import lqr
 from ballbot.controllers.lti import N_R, LinearController, LinearLawController, reference_selector
-from ballbot.controllers.registry import ControllerKind, register
 from ballbot.errors import BallbotInputError
 from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
@@ -801,7 +801,8 @@ def _build(design: Any, robot: RobotParams, torque_limit: float | None) -> Any:
     return ZhouMultiLoopController(design, robot, torque_limit=torque_limit)
 
 
-register(ControllerKind(
+KINDS = (ControllerKind(
     "zhou-multiloop",
     "Zhou & Hong 2012: LQR per decoupled x, y, z subsystem plus PI on the position angles",
-    _parse, _design, _build, default_dt=DEFAULT_DT, design_model="3d"))
+    _parse, _design, _build, default_dt=DEFAULT_DT, design_model="3d"),)
+"""The kinds this module adds to :data:`ballbot.controllers.registry.CONTROLLERS`."""
