@@ -687,7 +687,8 @@ def feedback_matrices(design: PhamDoubleLoopDesign) -> tuple[np.ndarray, np.ndar
 
     With zero reference and zero feedforward, the virtual torques are ``[u_x, u_y, tau_z] =
     F_u @ z`` and the integrators move as ``[x5_yz', x5_xz'] = F_v @ z`` (the outer commands
-    ``[v_y, v_x]``).
+    ``[v_y, v_x]``). Read off the law's own matrices (:func:`pham_linear_form`'s signal
+    outputs) at psi = 0, where the heading frame is the identity and the yaw wrap linear.
 
     Returns
     -------
@@ -696,17 +697,13 @@ def feedback_matrices(design: PhamDoubleLoopDesign) -> tuple[np.ndarray, np.ndar
     F_v : ndarray, shape (2, 12)
         [m/s per unit of z].
     """
-    F_u = np.zeros((3, N_X + 2))
-    F_v = np.zeros((2, N_X + 2))
-    for j, p in enumerate(design.planes):
-        layout = _PLANES[p.plane]
-        cols = list(p.state_indices) + [N_X + j]
-        F_v[j, cols] = -p.K
-        F_u[layout.virtual_column, cols] = (
-            np.append(-p.k_pi, p.K_i) + p.K_p * F_v[j, cols]
-        )
-    F_u[2, IX["psi"]] = design.yaw.K_pz
-    F_u[2, IX["psi_dot"]] = design.yaw.K_dz
+    form = pham_linear_form(design)
+    cz, dz = form.signal_C, form.signal_D
+    names = list(form.signal_names)
+    virtual = [names.index(n) for n in ("u_x", "u_y", "tau_z")]
+    commands = [names.index(n) for n in ("v_y", "v_x")]  # the order of the states x5_yz, x5_xz
+    F_u = np.hstack([dz[virtual, :N_X], cz[virtual]])
+    F_v = np.hstack([dz[commands, :N_X], cz[commands]])
     return F_u, F_v
 
 

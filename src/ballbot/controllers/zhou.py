@@ -530,8 +530,9 @@ def feedback_matrices(design: ZhouMultiLoopDesign) -> tuple[np.ndarray, np.ndarr
     """The unsaturated controller as a linear map on ``z = [x (10), w_x, w_y, w_z]``.
 
     With zero reference the motor torques are ``u = F_u @ z`` and the integrators move as
-    ``[w_x', w_y', w_z'] = F_w @ z`` (the PI errors eps_k). Yaw alignment of the position error
-    is the identity to first order at psi = 0.
+    ``[w_x', w_y', w_z'] = F_w @ z`` (the PI errors eps_k). Read off the law's own matrices
+    (:func:`zhou_linear_form`) at psi = 0, where the yaw alignment of the position error is the
+    identity and the yaw wrap linear.
 
     Returns
     -------
@@ -540,13 +541,11 @@ def feedback_matrices(design: ZhouMultiLoopDesign) -> tuple[np.ndarray, np.ndarr
     F_w : ndarray, shape (3, 13)
         [rad/s per unit of z].
     """
-    F_v = np.zeros((3, N_X + 3))
-    F_w = np.zeros((3, N_X + 3))
-    for j, (lp, P) in enumerate(zip(design.loops, design.state_maps, strict=True)):
-        F_v[j, :N_X] = lp.state_gain @ P
-        F_v[j, N_X + j] = lp.pi_sign * lp.K_I
-        F_w[j, :N_X] = -P[lp.position_index]
-    return design.input_matrix @ F_v, F_w
+    form = zhou_linear_form(design)
+    eps = [form.signal_names.index(f"eps_{lp.loop}") for lp in design.loops]
+    F_u = np.hstack([form.D[:, :N_X], form.C])
+    F_w = np.hstack([form.signal_D[eps, :N_X], form.signal_C[eps]])
+    return F_u, F_w
 
 
 def closed_loop_matrix(design: ZhouMultiLoopDesign, A: np.ndarray, B: np.ndarray, *,
