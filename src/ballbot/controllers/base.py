@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -40,6 +41,22 @@ def reference_vector(reference: ReferenceSample) -> np.ndarray:
     vel = np.asarray(reference.velocity, dtype=float).reshape(2)
     return np.array([pos[0], pos[1], vel[0], vel[1], float(reference.yaw),
                      float(reference.yaw_rate)])
+
+
+def controller_torque_limit(robot: Any, torque_limit: float | None) -> float:
+    """A controller's own torque limit [N m]: the one given, else the robot motor's, else inf.
+
+    Raises
+    ------
+    ValueError
+        Unless the limit is > 0.
+    """
+    if torque_limit is None:
+        motor = getattr(robot, "motor", None)
+        torque_limit = motor.torque_limit if motor is not None else math.inf
+    if not torque_limit > 0.0:
+        raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
+    return float(torque_limit)
 
 
 class Controller(Protocol):

@@ -42,6 +42,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ballbot.controllers.base import controller_torque_limit
 from ballbot.controllers.discrete import zoh
 from ballbot.controllers.kind import ControllerKind
 from ballbot.controllers.lqr import lqr
@@ -745,11 +746,7 @@ class ZhouMultiLoopController(LinearLawController):
 
     def __init__(self, design: ZhouMultiLoopDesign, robot: RobotParams | None = None, *,
                  torque_limit: float | None = None, anti_windup: bool = True) -> None:
-        if torque_limit is None:
-            motor = getattr(robot, "motor", None)
-            torque_limit = motor.torque_limit if motor is not None else math.inf
-        if not torque_limit > 0.0:
-            raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
+        torque_limit = controller_torque_limit(robot, torque_limit)
         self.anti_windup = bool(anti_windup)
         super().__init__(zhou_linear_form(design, torque_limit=float(torque_limit),
                                           anti_windup=self.anti_windup), design=design)
