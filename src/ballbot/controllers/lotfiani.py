@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.controllers.base import ReferenceSample, reference_vector
+from ballbot.controllers.base import ReferenceSample, controller_torque_limit, reference_vector
 from ballbot.controllers.discrete import zoh
 from ballbot.controllers.fuzzy import (
     DEFAULT_ERROR_SCALE,
@@ -66,12 +66,12 @@ from ballbot.controllers.fuzzy import (
     RULE_TABLE,
     FuzzyPlanner,
 )
+from ballbot.controllers.kind import ControllerKind
 from ballbot.controllers.law_controller import LawController
 from ballbot.controllers.laws import common as _common
 from ballbot.controllers.laws import fuzzy as _fuzzy_law
 from ballbot.controllers.laws import lotfiani as _law
 from ballbot.controllers.lti import MEASUREMENT_PORTS, REFERENCE_PORTS, command_ports
-from ballbot.controllers.registry import ControllerKind, register
 from ballbot.drives import wheel_speed_matrix
 from ballbot.errors import BallbotInputError
 from ballbot.law.definition import LawDefinition, Port
@@ -807,11 +807,7 @@ class LotfianiController(LawController):
         torque_limit: float | None = None,
         body_reference: BodyReference | None = None,
     ) -> None:
-        if torque_limit is None:
-            motor = getattr(robot, "motor", None)
-            torque_limit = motor.torque_limit if motor is not None else math.inf
-        if not torque_limit > 0.0:
-            raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
+        torque_limit = controller_torque_limit(robot, torque_limit)
         self.law = design.law
         self.torque_limit = float(torque_limit)
         self.body_reference = body_reference
@@ -935,13 +931,13 @@ def _build(design: Any, robot: RobotParams, torque_limit: float | None) -> Any:
     return LotfianiController(design, robot, torque_limit=torque_limit)
 
 
-register(ControllerKind(
+KINDS = (ControllerKind(
     "lotfiani-ctm",
     "Lotfiani et al.: fuzzy planner + computed-torque body-angle control (partial feedback "
     "linearisation, eq. 16-17)", _parse_ctm, _design_ctm, _build, default_dt=DEFAULT_DT,
-    design_model="3d"))
-register(ControllerKind(
+    design_model="3d"), ControllerKind(
     "lotfiani-smc",
     "Lotfiani et al.: fuzzy planner + sliding-mode body-angle control with boundary layer "
     "(eq. 18-19)", _parse_smc, _design_smc, _build, default_dt=DEFAULT_SMC_DT,
     design_model="3d"))
+"""The kinds this module adds to :data:`ballbot.controllers.registry.CONTROLLERS`."""

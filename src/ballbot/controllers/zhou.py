@@ -42,10 +42,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ballbot.controllers.base import controller_torque_limit
 from ballbot.controllers.discrete import zoh
+from ballbot.controllers.kind import ControllerKind
 from ballbot.controllers.lqr import lqr
 from ballbot.controllers.lti import N_R, LinearController, LinearLawController, reference_selector
-from ballbot.controllers.registry import ControllerKind, register
 from ballbot.errors import BallbotInputError
 from ballbot.models.factory import make_plant
 from ballbot.models.states import IX, N_X, STATE_NAMES
@@ -530,8 +531,9 @@ def feedback_matrices(design: ZhouMultiLoopDesign) -> tuple[np.ndarray, np.ndarr
     """The unsaturated controller as a linear map on ``z = [x (10), w_x, w_y, w_z]``.
 
     With zero reference the motor torques are ``u = F_u @ z`` and the integrators move as
-    ``[w_x', w_y', w_z'] = F_w @ z`` (the PI errors eps_k). Yaw alignment of the position error
-    is the identity to first order at psi = 0.
+    ``[w_x', w_y', w_z'] = F_w @ z`` (the PI errors eps_k). Read off the law's own matrices
+    (:func:`zhou_linear_form`) at psi = 0, where the yaw alignment of the position error is the
+    identity and the yaw wrap linear.
 
     Returns
     -------
@@ -540,13 +542,11 @@ def feedback_matrices(design: ZhouMultiLoopDesign) -> tuple[np.ndarray, np.ndarr
     F_w : ndarray, shape (3, 13)
         [rad/s per unit of z].
     """
-    F_v = np.zeros((3, N_X + 3))
-    F_w = np.zeros((3, N_X + 3))
-    for j, (lp, P) in enumerate(zip(design.loops, design.state_maps, strict=True)):
-        F_v[j, :N_X] = lp.state_gain @ P
-        F_v[j, N_X + j] = lp.pi_sign * lp.K_I
-        F_w[j, :N_X] = -P[lp.position_index]
-    return design.input_matrix @ F_v, F_w
+    form = zhou_linear_form(design)
+    eps = [form.signal_names.index(f"eps_{lp.loop}") for lp in design.loops]
+    F_u = np.hstack([form.D[:, :N_X], form.C])
+    F_w = np.hstack([form.signal_D[eps, :N_X], form.signal_C[eps]])
+    return F_u, F_w
 
 
 def closed_loop_matrix(design: ZhouMultiLoopDesign, A: np.ndarray, B: np.ndarray, *,
@@ -746,11 +746,7 @@ class ZhouMultiLoopController(LinearLawController):
 
     def __init__(self, design: ZhouMultiLoopDesign, robot: RobotParams | None = None, *,
                  torque_limit: float | None = None, anti_windup: bool = True) -> None:
-        if torque_limit is None:
-            motor = getattr(robot, "motor", None)
-            torque_limit = motor.torque_limit if motor is not None else math.inf
-        if not torque_limit > 0.0:
-            raise ValueError(f"torque_limit must be > 0 [N m], got {torque_limit}")
+        torque_limit = controller_torque_limit(robot, torque_limit)
         self.anti_windup = bool(anti_windup)
         super().__init__(zhou_linear_form(design, torque_limit=float(torque_limit),
                                           anti_windup=self.anti_windup), design=design)
@@ -801,7 +797,8 @@ def _build(design: Any, robot: RobotParams, torque_limit: float | None) -> Any:
     return ZhouMultiLoopController(design, robot, torque_limit=torque_limit)
 
 
-register(ControllerKind(
+KINDS = (ControllerKind(
     "zhou-multiloop",
     "Zhou & Hong 2012: LQR per decoupled x, y, z subsystem plus PI on the position angles",
-    _parse, _design, _build, default_dt=DEFAULT_DT, design_model="3d"))
+    _parse, _design, _build, default_dt=DEFAULT_DT, design_model="3d"),)
+"""The kinds this module adds to :data:`ballbot.controllers.registry.CONTROLLERS`."""
