@@ -44,7 +44,10 @@ FLOAT_BOUND = 1e-4
 DOUBLE_RTOL = 1e-12
 
 
-SCENARIOS = builtin_scenario_names()  # every built-in controller exports
+# every built-in controller with a linear form exports (the MPC kinds solve a QP each sample:
+# Python only, docs/controller-mpc.md)
+SCENARIOS = [n for n in builtin_scenario_names()
+             if load_scenario(n).controller not in ("mpc", "nmpc")]
 # One scenario per controller kind and feature for the default run (planar and 3D plants,
 # sensors with noise, computation delay, motor drivers); every one, whole, under slow.
 QUICK = ("pham-transfer-step", "pham-exp-line", "pham-exp-kick", "zhou-square",

@@ -764,6 +764,38 @@ def peak_abs_state(result: SimResult, name: str, *, start: float = 0.0) -> float
     return float(np.max(values)) if values.size else math.nan
 
 
+def peak_ball_speed(result: SimResult) -> float:
+    """Largest ball speed ``hypot(x_dot, y_dot)`` over the run [m/s]."""
+    return float(np.max(np.hypot(result.state("x_dot"), result.state("y_dot"))))
+
+
+def solver_metrics(result: SimResult) -> dict[str, tuple[float, str]]:
+    """The predictive controllers' solver statistics (signals ``mpc_*``), or {} without them.
+
+    ``mpc_solve_time_{median,p99,max}_ms`` (the QP solver's time per sample),
+    ``mpc_step_time_{median,p99,max}_ms`` (the whole controller step: preview, model, QP),
+    ``mpc_iterations_max``, ``mpc_fallback_samples`` (samples where the fallback acted),
+    ``mpc_slack_max`` (largest slack of a soft constraint, as a fraction of its bound) and
+    ``mpc_active_constraints_max``. Times are wall-clock: they differ between runs and machines.
+    """
+    sig = result.signals
+    if "mpc_status" not in sig:
+        return {}
+    rows = slice(0, -1) if len(result.time) > 1 else slice(None)  # the last row repeats a sample
+    out: dict[str, tuple[float, str]] = {}
+    for key in ("solve", "step"):
+        t = sig[f"mpc_{key}_time"][rows] * 1e3
+        t = t[np.isfinite(t)]
+        for stat, value in (("median", np.median), ("p99", lambda a: np.percentile(a, 99)),
+                            ("max", np.max)):
+            out[f"mpc_{key}_time_{stat}_ms"] = (float(value(t)) if t.size else math.nan, "ms")
+    out["mpc_iterations_max"] = (float(np.max(sig["mpc_iterations"][rows])), "-")
+    out["mpc_fallback_samples"] = (float(np.sum(sig["mpc_fallback"][rows])), "-")
+    out["mpc_slack_max"] = (float(np.max(sig["mpc_slack_max"][rows])), "-")
+    out["mpc_active_constraints_max"] = (float(np.max(sig["mpc_active_constraints"][rows])), "-")
+    return out
+
+
 def last_disturbance_start(result: SimResult) -> float | None:
     """Start time of the last disturbance applied [s], or None."""
     starts = [float(d["start_s"]) for d in result.disturbances if "start_s" in d]
@@ -777,7 +809,7 @@ def summary_metrics(
 
     Keys: ``peak_tilt_deg``, ``final_tilt_deg``, ``settling_time_tilt_s``,
     ``settling_time_position_s``, ``final_position_error_m``, ``peak_tracking_error_m``,
-    ``rms_tracking_error_m``,
+    ``rms_tracking_error_m``, ``peak_ball_speed_m_s``,
     ``final_yaw_error_deg``, ``max_motor_torque_Nm``, ``max_commanded_torque_Nm``,
     ``saturation_fraction``, ``t_end_s``, ``peak_roll_deg``, ``peak_pitch_deg``, and for a run
     with disturbances ``peak_roll_after_disturbance_deg``, ``peak_pitch_after_disturbance_deg``
@@ -801,6 +833,11 @@ def summary_metrics(
     ``robot`` (the simulated robot): ``ground_friction_ratio_max`` (the smallest ground friction
     coefficient that avoids slip), and with ``mu`` as well ``min_ground_friction_margin_N`` and,
     for omniwheels, ``min_wheel_friction_margin_N`` (wheel friction coefficient = ``mu``).
+    With a predictive controller (``mpc``, ``nmpc``; :func:`solver_metrics`):
+    ``mpc_solve_time_median_ms``, ``mpc_solve_time_p99_ms``, ``mpc_solve_time_max_ms``,
+    ``mpc_step_time_median_ms``, ``mpc_step_time_p99_ms``, ``mpc_step_time_max_ms``,
+    ``mpc_iterations_max``, ``mpc_fallback_samples``, ``mpc_slack_max``,
+    ``mpc_active_constraints_max``.
     """
     out = {
         "peak_tilt_deg": (math.degrees(peak_tilt(result)), "deg"),
@@ -812,6 +849,7 @@ def summary_metrics(
         "final_position_error_m": (final_position_error(result), "m"),
         "peak_tracking_error_m": (peak_tracking_error(result), "m"),
         "rms_tracking_error_m": (rms_tracking_error(result), "m"),
+        "peak_ball_speed_m_s": (peak_ball_speed(result), "m/s"),
         "final_yaw_error_deg": (math.degrees(final_yaw_error(result)), "deg"),
         "max_motor_torque_Nm": (max_motor_torque(result), "N m"),
         "max_commanded_torque_Nm": (max_commanded_torque(result), "N m"),
@@ -831,6 +869,7 @@ def summary_metrics(
             "settling_time_tilt_after_disturbance_s": (settle, "s"),
         }
     out |= _extra_metrics(result, robot, mu)
+    out |= solver_metrics(result)
     return out
 
 

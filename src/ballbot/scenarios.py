@@ -516,4 +516,10 @@ def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams |
         kwargs.update(sensors=scenario.sensors, actuators=scenario.actuators,
                       delay_steps=scenario.delay_steps, seed=scenario.seed)
     kwargs.update(overrides)
-    return simulate(plant, controller, **kwargs)
+    if hasattr(controller, "attach_reference"):
+        controller.attach_reference(kwargs["reference"])  # the MPC's preview of the reference
+    result = simulate(plant, controller, **kwargs)
+    notes = controller.run_notes() if hasattr(controller, "run_notes") else []
+    if notes:  # e.g. samples where an MPC's solve failed and its fallback acted
+        result = replace(result, reason="; ".join([result.reason, *notes]))
+    return result

@@ -327,7 +327,7 @@ class MPCDesign:
             "fallback": self.fallback, "preview": self.preview,
             "solver": self.solver.to_dict(),
             "runs_in": "the Python loop only (no compiled form, no C export)",
-            **self.extra,
+            **{k: v for k, v in self.extra.items() if not k.startswith("_")},
         }
 
 

@@ -505,6 +505,7 @@ class CondensedQP:
             raise ValueError("the quadratic slack weight must be > 0 with the daqp solver")
         self._Qs = np.array([np.asarray(Q, float)] * N + [np.asarray(P, float)])  # (N+1, n, n)
         self._R = np.asarray(R, float)
+        self._Rbar = np.kron(np.eye(N), self._R)
         self._rho = (float(slack_linear), float(slack_quadratic))
         n_v = N * (n_u + n_s)
         self.n_v = n_v
@@ -551,14 +552,16 @@ class CondensedQP:
             G[k + 1] = self._A[k] @ G[k]
             G[k + 1][:, k * m:(k + 1) * m] += self._B[k]
         self._Phi, self._G = Phi, G
-        QG = np.einsum("kij,kjl->kil", self._Qs, G)
+        QG = np.matmul(self._Qs, G)
         self._QG = QG.reshape((N + 1) * n, N * m)
-        Huu = G.reshape((N + 1) * n, N * m).T @ self._QG + np.kron(np.eye(N), self._R)
+        # stage by stage (small products): one large product would wake a multithreaded BLAS,
+        # which on a busy machine costs more than the product itself
+        Huu = np.matmul(G.transpose(0, 2, 1), QG).sum(axis=0) + self._Rbar
         H = np.zeros((self.n_v, self.n_v))
         H[:N * m, :N * m] = 0.5 * (Huu + Huu.T)
         H[N * m:, N * m:] = self._rho[1] * np.eye(N * n_s)
         self._H = H
-        CG = np.einsum("ij,kjl->kil", self._C, G[1:]).reshape(N * n_s, N * m)
+        CG = np.matmul(self._C, G[1:]).reshape(N * n_s, N * m)
         I_s = np.eye(N * n_s)
         self._Acon = np.ascontiguousarray(np.vstack([np.hstack([CG, I_s]),
                                                      np.hstack([CG, -I_s])]))
@@ -579,7 +582,7 @@ class CondensedQP:
         if affine is not None:
             for k in range(N):
                 d[k + 1] = self._A[k] @ d[k] + affine[k]
-        base = np.einsum("kij,j->ki", self._Phi, x_init) + d           # (N+1, n)
+        base = self._Phi @ x_init + d                                   # (N+1, n)
         e = (base - x_ref).ravel()
         f = np.empty(self.n_v)
         f[:N * m] = self._QG.T @ e

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.controllers import lotfiani, mpc, zhou
+from ballbot.controllers import lotfiani, mpc, nmpc, zhou
 from ballbot.controllers.kind import ControllerKind
 from ballbot.errors import BallbotInputError, did_you_mean, short_path
 from ballbot.models.factory import MODELS, make_plant  # noqa: F401  (MODELS: re-exported)
@@ -246,5 +246,5 @@ register(ControllerKind("pham-double-loop",
 register(ControllerKind("lqr", "discrete LQR on the full linearization at upright (baseline)",
                         _parse_lqr, _design_lqr, _build_lqr, default_dt=0.01,
                         design_model="3d"))
-for _kind in (*lotfiani.KINDS, *zhou.KINDS, *mpc.KINDS):
+for _kind in (*lotfiani.KINDS, *zhou.KINDS, *mpc.KINDS, *nmpc.KINDS):
     register(_kind)
