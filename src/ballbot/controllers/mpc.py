@@ -78,6 +78,9 @@ DEFAULT_INTEGRAL_BAND = (0.1, math.radians(10.0))
 INTEGRAL_STATES = ("x", "y", "psi")
 """The states whose error the integral action integrates (in this order)."""
 
+YAW_RESOLUTION = 1e-3
+"""Yaw change [rad] after which a position box is turned into the new heading frame."""
+
 
 # --------------------------------------------------------------------------- constraints
 @dataclass(frozen=True)
@@ -720,7 +723,9 @@ class MPCController(PredictiveController):
         if c.n_soft:
             _, lower, upper = c.soft_rows(psi)
             # the rows depend on the yaw only through a position box
-            if self._soft_psi is None or (c.position_min is not None and psi != self._soft_psi):
+            # (turned again once the yaw has moved by YAW_RESOLUTION: each turn re-condenses)
+            if self._soft_psi is None or (c.position_min is not None
+                                          and abs(psi - self._soft_psi) > YAW_RESOLUTION):
                 self._set_soft_rows(psi)
         x0 = np.concatenate([x_h[keep], w_h])
         ref = np.zeros((N + 1, x0.size))
