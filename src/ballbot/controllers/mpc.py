@@ -627,7 +627,7 @@ class PredictiveController:
         err = np.concatenate([(x_h - refs_h[0])[self._coords], w_h])
         return -self._K @ err
 
-    # -- records ------------------------------------------------------------------------------------
+    # -- records -------------------------------------------------------------------------------
 
     def signals(self) -> dict[str, float]:
         """Solver statistics of the last sample (see :meth:`signal_units`)."""
@@ -684,7 +684,8 @@ class MPCController(PredictiveController):
         soft_pattern[:, :n_k] = pattern[:, design.keep]
         bound = min(self.torque_limit, c.torque_max or math.inf)
         self._qp = make_qp(
-            design.solver, n_x=n, n_u=self.n_outputs, horizon=design.horizon, Q=design.Q, R=design.R,
+            design.solver, n_x=n, n_u=self.n_outputs, horizon=design.horizon, Q=design.Q,
+            R=design.R,
             P=design.P, a_pattern=design.A != 0.0, b_pattern=design.B != 0.0,
             soft_pattern=soft_pattern, u_lower=np.full(self.n_outputs, -bound),
             u_upper=np.full(self.n_outputs, bound), slack_linear=design.slack_weights[0],

@@ -1,8 +1,8 @@
 """The horizon QP that the MPC controllers solve each sample: built once, updated in place.
 
-Both predictive controllers (:mod:`ballbot.controllers.mpc`, linear; :mod:`ballbot.controllers.nmpc`,
-nonlinear) solve, at every sample, one sparse quadratic program over a horizon of ``N`` samples in
-the decision vector
+Both predictive controllers (:mod:`ballbot.controllers.mpc`, linear;
+:mod:`ballbot.controllers.nmpc`, nonlinear) solve, at every sample, one quadratic program over a
+horizon of ``N`` samples in the decision vector
 
     z = [x_0, ..., x_N, u_0, ..., u_{N-1}, s_1, ..., s_N]
 
@@ -28,7 +28,8 @@ values of ``A`` in that pattern (``update(Ax=...)``), so the solver's factorisat
 kept. The solve is warm-started from the previous solution shifted one sample ahead (primal and
 dual).
 
-OSQP is the solver (``pip install 'ballbot[mpc]'``); why, with measurements, in
+Two solvers (``pip install 'ballbot[mpc]'``): DAQP on the condensed QP (:class:`CondensedQP`,
+the default) and OSQP on this sparse one (:class:`SparseQP`); why, with measurements, in
 ``docs/controller-mpc.md``.
 """
 
