@@ -77,6 +77,26 @@ def test_large_tilt_nmpc_against_mpc_measured():
     assert abs(out["mpc-large-tilt"] - out["nmpc-large-tilt"]) < 0.1
 
 
+@pytest.mark.slow
+def test_nmpc_recovers_from_a_pitch_the_linear_mpc_falls_from():
+    # examples/mpc_recovery_limits.py (2026-12-22): at 40 N m the linear MPC recovers up to
+    # 26.6 deg and falls from 26.8; the NMPC recovers up to 28.7 deg. 28 deg lies between,
+    # more than 1 deg from either limit, so the claim does not hang on the bisection's step.
+    import dataclasses
+
+    base = {k: load_scenario(f"{k}-large-tilt") for k in ("mpc", "nmpc")}
+    runs = {}
+    for kind, scenario in base.items():
+        x0 = np.array(scenario.x0, dtype=float)
+        x0[3] = np.deg2rad(28.0)  # theta, the pitch (ballbot.models.states)
+        runs[kind] = run_scenario(dataclasses.replace(scenario, x0=x0, duration=12.0))
+    assert runs["mpc"].status == "fell"
+    assert runs["nmpc"].status == "ok"
+    # back upright and home: the slow return of a 3.9 m excursion ends within 12 s
+    assert abs(runs["nmpc"].state("theta")[-1]) < np.deg2rad(0.5)
+    assert abs(runs["nmpc"].state("x")[-1]) < 0.05
+
+
 def test_nmpc_scenario_short_run_is_ok():
     import dataclasses
 

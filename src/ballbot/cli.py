@@ -330,6 +330,29 @@ def cmd_identify(args: argparse.Namespace) -> None:
     print(f"wrote {path}" + (f" and {', '.join(map(str, plots))}" if plots else ""))
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Run several scenarios, or one under several controllers, and write them side by side."""
+    from ballbot.compare import comparison_runs, run_comparison
+
+    controllers = [k.strip() for k in (args.controllers or "").split(",") if k.strip()]
+    runs = comparison_runs(args.scenarios, controllers=controllers, duration=args.duration,
+                           sets=args.set)
+    if not args.force:
+        from ballbot.runcost import check_run_cost
+
+        for run in runs:
+            check_run_cost(run.scenario)
+    table = run_comparison(runs, Path(args.out), backend=args.backend,
+                           plots=not args.no_plots, notify=_say,
+                           progress=lambda line: _say(line))
+    if args.format == "json":
+        _print_json(table)
+    else:
+        print((Path(args.out) / "comparison.md").read_text(encoding="utf-8"), end="")
+        print(f"\nresults written to {args.out}")
+    return 0 if all(r["status"] == "ok" for r in table["runs"]) else 1
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """Run the four Pham scenarios and write results, plots and a metrics table."""
     from ballbot.runner import group_warnings, run_demo
@@ -671,6 +694,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, metavar="FILE.png",
                    help="also plot fitted against logged readings and the residuals")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    p = add("compare", cmd_compare,
+            "run several scenarios, or one scenario under several controllers, and write "
+            "their metrics side by side (comparison.md, .json) and their tilt and position "
+            "overlaid (comparison.png)")
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
+                   help="built-in scenario names or scenario files (two or more, or one with "
+                        "--controllers)")
+    p.add_argument("--controllers", default=None, metavar="KIND,KIND",
+                   help="compare the one scenario under these controller kinds (see 'ballbot "
+                        "controllers'), each designed by the scenario's design settings")
+    p.add_argument("--out", required=True, help="output directory (one folder per run)")
+    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                   help="simulated time in s of every run instead of the scenarios'")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one field of every scenario (as 'ballbot simulate --set')")
+    p.add_argument("--backend", choices=("auto", "fast", "reference"), default="auto",
+                   help="simulator of every run (as 'ballbot simulate --backend')")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--force", action="store_true",
+                   help="run even if a run is predicted beyond the size limit")
     p = add("demo", cmd_demo, "run the Pham et al. scenarios and write results and plots")
     p.add_argument("--out", default="demo-out", help="output directory (default: demo-out)")
     p.add_argument("--model", choices=("planar", "3d"), default="planar",

@@ -29,6 +29,8 @@ _MARGIN_LEFT, _MARGIN_RIGHT, _MARGIN_BOTTOM, _ROW_GAP = 0.85, 0.2, 0.55, 0.2  # 
 _ANGLE_SPAN_DEG = 0.2
 _POSITION_SPAN_M = 2e-3
 _TORQUE_SPAN_NM = 2e-3
+# a run that moves the ball less than this gets no position panels in an overlay
+_MOVED_M = 0.02
 
 
 def _display(values: np.ndarray, unit: str) -> tuple[np.ndarray, str]:
@@ -371,16 +373,27 @@ def overlay_tilt(results: Sequence[SimResult], labels: Sequence[str], path: str 
 def overlay_tilt_figure(results: Sequence[SimResult], labels: Sequence[str], *,
                         title: str | None = None) -> Figure:
     """The figure :func:`overlay_tilt` saves."""
+    return overlay_figure(results, labels, ("phi", "theta"), title=title)
+
+
+def overlay_figure(results: Sequence[SimResult], labels: Sequence[str],
+                   names: Sequence[str], *, title: str | None = None) -> Figure:
+    """Signals of several runs, one panel per signal (angles in degrees).
+
+    A run that stopped early (fell, diverged) ends with a cross. ``title`` defaults to the
+    labels joined by "vs", with the first run's robot, plant and controller.
+    """
     _check_labels(results, labels)
-    fig, axes = _new_figure(2)
-    for ax, name in zip(axes, ("phi", "theta"), strict=True):
+    fig, axes = _new_figure(len(names))
+    for ax, name in zip(axes, names, strict=True):
+        unit = ""
         for result, label in zip(results, labels, strict=True):
-            values, _ = _display(result.state(name), result.unit(name))
+            values, unit = _display(result.signal(name), result.unit(name))
             line = ax.plot(result.time, values, label=label)[0]
             if not result.ok:
                 ax.plot(result.time[-1], values[-1], "x", color=line.get_color())
-        _min_span(ax, _ANGLE_SPAN_DEG)
-        ax.set_ylabel(f"{name} [deg]")
+        _min_span(ax, _ANGLE_SPAN_DEG if unit.startswith("deg") else _POSITION_SPAN_M)
+        ax.set_ylabel(f"{name} [{unit or '-'}]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     if title is None:
@@ -390,3 +403,15 @@ def overlay_tilt_figure(results: Sequence[SimResult], labels: Sequence[str], *,
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
     return fig
+
+
+def overlay_runs(results: Sequence[SimResult], labels: Sequence[str], path: str | Path, *,
+                 title: str | None = None) -> Path:
+    """Roll and pitch [deg] of several runs, and the ball's position [m] where a run moves it.
+
+    What ``ballbot compare`` draws (``comparison.png``).
+    """
+    _check_labels(results, labels)
+    moved = any(float(np.ptp(r.position(), axis=0).max()) > _MOVED_M for r in results)
+    names = ("phi", "theta", "x", "y") if moved else ("phi", "theta")
+    return _save(overlay_figure(results, labels, names, title=title), path)

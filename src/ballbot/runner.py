@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from ballbot.params import RobotParams
 from ballbot.plotjob import PlotJob
+from ballbot.resultfiles import atomic_write_text
 from ballbot.scenarios import Scenario, effective_torque_limit, load_scenario, run_scenario
 
 DEMO_SCENARIOS = ("pham-balance", "pham-impulse", "pham-transfer-step", "pham-transfer-ramp")
@@ -115,20 +114,6 @@ def run_and_write(
     return json.loads((out_dir / "summary.json").read_text()), result
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        json.dump(data, fh, indent=2, default=str)
-    os.replace(tmp, path)
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def _row(summary: dict[str, Any]) -> dict[str, Any]:
     m = summary.get("metrics", {})
 
@@ -196,8 +181,8 @@ def run_demo(out_dir: Path, *, model: str = "planar",
         rows.append(_row(summary))
         comparisons[name] = summary.get("paper_comparison", [])
         table = {"model": model, "rows": rows, "paper_comparison": comparisons}
-        _write_json_atomic(out_dir / "summary.json", table)
-        _write_text_atomic(out_dir / "summary.md", _demo_markdown(table))
+        atomic_write_text(out_dir / "summary.json", json.dumps(table, indent=2, default=str))
+        atomic_write_text(out_dir / "summary.md", _demo_markdown(table))
     if "pham-transfer-step" in results and "pham-transfer-ramp" in results:
         overlay_tilt([results["pham-transfer-step"], results["pham-transfer-ramp"]],
                      ["step reference", "ramp reference (0.01 m/s)"],
