@@ -11,6 +11,10 @@ set with intrinsic instead of extrinsic Euler angles (6e-4 rad) or with roll and
 (0.06 rad). (MuJoCo's semi-implicit Euler at 1 ms would not pass: its integration error,
 ~1e-4, is larger than the contact's.)
 
+The dynamics tests run the exported MJCF: the file that ``ballbot export-model ROBOT --format
+mjcf`` writes (through the command for Pham's robot, through :func:`export_model` for the
+asymmetric one, which has no robot file), read back and compiled.
+
 Test functions that need MuJoCo skip without it (``pytest.importorskip("mujoco")``); the pure
 parts (MJCF text, state maps, the missing-mujoco error) run anyway.
 """
@@ -24,6 +28,7 @@ import sys
 import numpy as np
 import pytest
 
+from ballbot.cli import main
 from ballbot.controllers.lti import ZeroController
 from ballbot.crosscheck import (
     INSTALL_HINT,
@@ -41,6 +46,8 @@ from ballbot.crosscheck import (
     wheel_inertia,
 )
 from ballbot.errors import BallbotInputError
+from ballbot.modelexport import export_model
+from ballbot.modelexport.mjcf import load_mjcf
 from ballbot.models.factory import make_plant
 from ballbot.params import Friction
 from ballbot.robotfile import load_robot
@@ -75,6 +82,23 @@ def asymmetric(pham):
     drive = dataclasses.replace(pham.drive, azimuths=tuple(np.radians([10.0, 100.0, 230.0])))
     body = dataclasses.replace(pham.body, products_of_inertia=(0.2, -0.1, 0.05))
     return dataclasses.replace(pham, name="pham-asymmetric", drive=drive, body=body)
+
+
+@pytest.fixture(scope="module")
+def exported(pham, asymmetric, tmp_path_factory):
+    """The exported MJCF files: Pham's through the command, the asymmetric robot's through
+    :func:`export_model` (the command's library call; that robot has no file)."""
+    folder = tmp_path_factory.mktemp("export")
+    pham_file = folder / "pham.xml"
+    assert main(["export-model", "pham-ball-segway", "--format", "mjcf", "--out",
+                 str(pham_file)]) == 0
+    return {"pham": pham_file,
+            "asymmetric": export_model(asymmetric, "mjcf", folder / "asymmetric.xml")}
+
+
+def _exported_sim(exported, robot_name, robot):
+    """MuJoCo running the exported file of ``robot``."""
+    return MujocoBallbot(robot, xml=exported[robot_name].read_text(encoding="utf-8"))
 
 
 def _tilt(phi_deg: float = 2.0, theta_deg: float = 2.0) -> np.ndarray:
@@ -238,6 +262,42 @@ def test_model_carries_masses_inertias_and_armature(pham):
     np.testing.assert_allclose(m.dof_armature, [0.0] * 6 + list(np.diag(wheel_inertia(pham))))
 
 
+def test_exported_file_is_the_cross_check_model(pham, asymmetric, exported):
+    """What the command writes is the text the cross-check builds (default settings)."""
+    assert exported["pham"].read_text(encoding="utf-8") == mjcf(pham)
+    assert exported["asymmetric"].read_text(encoding="utf-8") == mjcf(asymmetric)
+
+
+@pytest.mark.parametrize("robot_name", ["pham", "asymmetric"])
+def test_exported_motors_are_the_drive_torque(robot_name, request, exported):
+    """The file's motors (ctrl = wheel torques) put on the ball joint exactly the generalised
+    force that the cross-check applies for the same torques (-V^T W^T tau, to rounding)."""
+    mujoco = pytest.importorskip("mujoco")
+    robot = request.getfixturevalue(robot_name)
+    sim = _exported_sim(exported, robot_name, robot)
+    assert sim.model.nu == 3
+    tau = np.array([1.5, -0.7, 2.2])
+    sim.reset(_tilt())
+    sim.set_actuator_torques(tau)
+    applied = sim.data.qfrc_applied.copy()
+    sim.data.qfrc_applied[:] = 0.0
+    sim.data.ctrl[:] = tau
+    mujoco.mj_forward(sim.model, sim.data)
+    assert np.max(np.abs(applied)) > 1.0
+    np.testing.assert_allclose(sim.data.qfrc_actuator, applied, rtol=0, atol=1e-12)
+
+
+def test_load_mjcf_sets_the_armature_and_refuses_other_models(pham, exported):
+    pytest.importorskip("mujoco")
+    model = load_mjcf(exported["pham"])  # a Path: the file
+    np.testing.assert_allclose(model.dof_armature, [0.0] * 6 + list(np.diag(wheel_inertia(pham))),
+                               rtol=1e-15)
+    with pytest.raises(BallbotInputError, match="not a ballbot MJCF model") as err:
+        load_mjcf("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body>"
+                  "</worldbody></mujoco>")
+    assert "\n" not in str(err.value)
+
+
 # --------------------------------------------------------------------------- dynamics
 def _derived_open_loop(robot, x0, tau, t_final=0.5, dt=0.01):
     plant = make_plant(robot, "3d")
@@ -252,7 +312,7 @@ def _mujoco_open_loop(robot, x0, tau, t_final=0.5, dt=0.01, sim=None):
 
 
 @pytest.mark.parametrize("case", ["free fall", "torques", "asymmetric drive"])
-def test_open_loop_agrees(case, pham, asymmetric):
+def test_open_loop_agrees(case, pham, asymmetric, exported):
     """(a) Open loop, 0.5 s: free fall from 2 deg roll and pitch; then under constant wheel
     torques from a moving, yawed state, on Pham's robot and on one with a non-diagonal K."""
     pytest.importorskip("mujoco")
@@ -264,14 +324,15 @@ def test_open_loop_agrees(case, pham, asymmetric):
         x0[4], x0[5], x0[8], x0[9] = 0.7, 0.1, 0.05, 0.3
         tau = np.array([3.0, -2.0, 1.0])
     ours = _derived_open_loop(robot, x0, tau)
-    theirs = _mujoco_open_loop(robot, x0, tau)
+    sim = _exported_sim(exported, "asymmetric" if case == "asymmetric drive" else "pham", robot)
+    theirs = _mujoco_open_loop(robot, x0, tau, sim=sim)
     assert theirs.status == "ok" and theirs.states.shape == ours.states.shape
     np.testing.assert_allclose(theirs.time, ours.time, atol=1e-12)
     assert np.max(np.abs(ours.states[-1] - x0)) > 0.1  # it did move
     pos, ang, rate = _max_errors(theirs.states, ours.states)
     assert pos < OPEN_POS_M and ang < OPEN_ANGLE_RAD and rate < OPEN_RATE, (pos, ang, rate)
     if case != "free fall":
-        flipped = _mujoco_open_loop(robot, x0, -tau)
+        flipped = _mujoco_open_loop(robot, x0, -tau, sim=sim)
         pos, ang, rate = _max_errors(flipped.states, ours.states)
         assert ang > 100 * OPEN_ANGLE_RAD and rate > 100 * OPEN_RATE
 
@@ -312,7 +373,7 @@ def balance(pham):
     return scenario, scenario_controller(scenario)
 
 
-def test_closed_loop_agrees(pham, balance):
+def test_closed_loop_agrees(pham, balance, exported):
     """(b) 3 s of pham-balance (double-loop controller, 15 ms) from 2 deg: the MuJoCo loop and
     the derived model (package RK4, 1 ms) give the same trajectory; flipped torques fall."""
     pytest.importorskip("mujoco")
@@ -320,7 +381,8 @@ def test_closed_loop_agrees(pham, balance):
     x0 = _tilt()
     plant = make_plant(pham, "3d")
     ours = simulate(plant, ctrl, x0=x0, t_final=3.0, integrator="rk4", rk4_substeps=15)
-    theirs = simulate_mujoco(pham, ctrl, x0=x0, t_final=3.0, compiled=False)
+    sim = _exported_sim(exported, "pham", pham)
+    theirs = simulate_mujoco(pham, ctrl, x0=x0, t_final=3.0, compiled=False, sim=sim)
     assert ours.ok and theirs.ok and theirs.states.shape == ours.states.shape
     pos, ang, rate = _max_errors(theirs.states, ours.states)
     assert pos < CLOSED_POS_M and ang < CLOSED_ANGLE_RAD and rate < CLOSED_RATE, (pos, ang, rate)
@@ -335,7 +397,7 @@ def test_closed_loop_agrees(pham, balance):
         def step(self, t, x, ref):
             return -np.asarray(ctrl.step(t, x, ref))
 
-    fell = simulate_mujoco(pham, Flipped(), x0=x0, t_final=3.0, compiled=False)
+    fell = simulate_mujoco(pham, Flipped(), x0=x0, t_final=3.0, compiled=False, sim=sim)
     assert fell.status == "fell" and fell.t_end < 1.0
 
 

@@ -447,6 +447,18 @@ def cmd_export(args: argparse.Namespace) -> None:
     print(f"wrote {out} ({fmt}: {result.n_samples} rows, {len(result.names())} signals)")
 
 
+def cmd_export_model(args: argparse.Namespace) -> None:
+    """Write a robot's model as MJCF (MuJoCo) or URDF."""
+    from ballbot.modelexport import export_model, format_from_suffix
+
+    fmt = args.format or format_from_suffix(args.out)
+    if fmt is None:
+        raise BallbotInputError(f"cannot tell the format from '{args.out}': give --format "
+                                f"mjcf or urdf")
+    out = export_model(args.robot, fmt, args.out)
+    print(f"wrote {out} ({fmt})")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run, resume or replay a sweep and write its results and summaries."""
     from ballbot.sweep import load_sweep, replay_run, run_sweep
@@ -722,6 +734,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("parquet", "mat"), default=None,
                    help="file format (default: from the suffix of --out)")
     p.add_argument("--out", required=True, metavar="FILE", help="file to write")
+    p = add("export-model", cmd_export_model, "write a robot's model for another tool: the "
+            "MJCF that the MuJoCo cross-check runs, or a URDF (docs/model-export.md)",
+            fmt=False)
+    p.add_argument("robot", help="built-in robot name or path to a robot file")
+    p.add_argument("--format", default=None, metavar="mjcf|urdf",
+                   help="model format (default: from the suffix of --out: .xml or .mjcf, "
+                        ".urdf)")
+    p.add_argument("--out", required=True, metavar="FILE", help="file to write (replaced)")
     p = add("sweep", cmd_sweep, "run a sweep (Monte Carlo or grid) of a scenario and "
             "summarize it; rerun the same command to resume (the 'sweep' extra: pip install "
             "'ballbot[sweep]'; 'fast' for the compiled loop)")

@@ -3,7 +3,8 @@
 Three things, all for comparing the package's derived 3D model (:mod:`ballbot.models.threed`)
 with an independent physics engine:
 
-* :func:`mjcf`: the MJCF text of a MuJoCo model of a robot (pure text; no MuJoCo needed);
+* :func:`mjcf`: the MJCF text of a MuJoCo model of a robot (pure text; no MuJoCo needed;
+  defined in :mod:`ballbot.modelexport.mjcf` and re-exported here);
 * :func:`state_from_mujoco` and :func:`mujoco_from_state`: MuJoCo's ``qpos``/``qvel`` to the
   package's 10-element state and back (pure NumPy);
 * :class:`MujocoBallbot` (the compiled model with those maps) and :func:`simulate_mujoco`
@@ -13,51 +14,13 @@ with an independent physics engine:
 
 The MuJoCo model
 ----------------
-A sphere (the ball: mass m_k, isotropic inertia I_k) on a free joint, resting on a plane; the
-body (mass m_a, inertia tensor J about its centre of mass at height l on body z) is its child on
-a ball joint at the ball centre. Gravity is -g along world z. Why this tree: a ball joint's
-velocity is the child's angular velocity relative to its parent in the child's frame, here the
-body's angular velocity relative to the ball in body axes, -omega_rel; so
-
-* the drive torque T = W^T tau on the ball (body axes, :mod:`ballbot.drives`) is a generalised
-  force on that joint, ``qfrc_applied[ball joint] = -T`` (MuJoCo applies a joint's generalised
-  force to the child, the body, and its reaction to the parent, the ball: -T on the body, +T
-  on the ball, as in the derived model);
-* the wheels' kinetic energy 1/2 omega_rel^T K omega_rel, K = I_a W^T W, is the joint's
-  *armature* when K is diagonal in the joint's axes: MuJoCo adds a dof's armature to the
-  diagonal of the mass matrix, which is the derived model's rotor term (each wheel a scalar
-  inertia about its axle driven at W omega_rel relative to the body; the wheels' gyroscopic
-  coupling with the body's rotation is neglected in both). K is symmetric, so its eigenvectors
-  V are an orthonormal frame in which it is diagonal: the MuJoCo body frame is turned by V
-  (``quat`` of the body) when K is not already diagonal, its inertia, centre of mass and the
-  applied torque are written in that frame, and :func:`state_from_mujoco` turns it back. For
-  Pham's symmetric three-wheel drive K = diag(a, a, b) and V = I.
-
-Where it is equivalent (to the integration error of each) and where it is not:
-
-* Rolling without slip and no spin of the ball about the vertical are exact constraints in the
-  derived model (5 DOF); in MuJoCo they are a soft frictional contact (``condim=4``: sliding
-  and torsional friction, no rolling friction, elliptic cone, large coefficients so that the
-  cone is never left in a balancing run). The contact is a stiff spring-damper along the
-  normal and a stiff damper along the tangents (``solref`` time constant ``contact_timeconst``,
-  5 ms by default, and ``solimp`` 0.99-0.999, on both geoms since MuJoCo mixes them): the ball
-  sinks by ~3.4 um under the robot's weight (so it rolls on a radius smaller by ~1e-5
-  relative), and it creeps a little where the derived model holds it exactly. This is the
-  dominant difference at 1 ms RK4; it grows with ``contact_timeconst`` (x 6 at 20 ms).
-  :class:`MujocoBallbot` starts the ball at its static depth (measured once, at rest), not
-  touching at zero depth, which would let it drop into the ground until the contact carries
-  the weight, a transient of a few ms that the derived model does not have (it would make the
-  open-loop rate differences ~20 x larger).
-* No friction laws. The derived model's viscous plus tanh-smoothed Coulomb friction at both
-  contacts (:class:`ballbot.params.Friction`) has no term here: :func:`mjcf` accepts only
-  frictionless robots (Pham's as published).
-* The ball's orientation is integrated (a quaternion) though the derived model never needs it
-  (isotropic ball); its spin about the vertical is free up to torsional friction.
-* MuJoCo checks that an inertia is physical (positive definite, triangle inequality); the
-  derived model takes any tensor.
-* Integration: MuJoCo's fixed-step RK4 (``integrator``) at ``timestep`` on the contact-
-  constrained system; the package's RK4 or RK45 on the ODE. Both hold the torque between
-  control samples (zero-order hold).
+The model and where it is (not) equivalent to the derived one are in
+:mod:`ballbot.modelexport.mjcf`, which writes its MJCF text (:func:`mjcf`, also ``ballbot
+export-model ROBOT --format mjcf``) and compiles it (:func:`ballbot.modelexport.mjcf.load_mjcf`);
+:class:`MujocoBallbot` runs that text, built from the robot or given (an exported file's). In
+short: a sphere on a free joint on a plane (a soft frictional contact, where the derived model
+rolls exactly), the body its child on a ball joint, the drive torque a generalised force on
+that joint and the wheels' inertia its per-dof armature; frictionless robots only.
 
 Observed agreement (``tests/test_crosscheck_mujoco.py``, Pham's robot, 1 ms RK4 on both sides,
 mujoco 4.0.1): 0.5 s of open-loop fall from 2 deg roll and pitch, within 1.5e-7 m, 3.1e-7 rad
@@ -81,251 +44,39 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ballbot.drives import wheel_speed_matrix
 from ballbot.errors import BallbotInputError
+from ballbot.modelexport.mjcf import (
+    ARMATURE_NUMERIC,
+    BALL_JOINT,
+    INSTALL_HINT,
+    MujocoUnavailable,
+    armature_frame,
+    load_mjcf,
+    mjcf,
+    require_mujoco,
+    wheel_inertia,
+)
+from ballbot.modelexport.rotations import (
+    attitude_matrix,
+    euler_rate_matrix,
+    matrix_to_quat,
+    quat_to_matrix,
+)
 from ballbot.params import RobotParams
 
 if TYPE_CHECKING:
     from ballbot.simulation.result import SimResult
 
-INSTALL_HINT = 'the MuJoCo cross-check needs mujoco: pip install "ballbot[crosscheck]"'
-
-BALL_JOINT = "tilt"
-"""Name of the ball joint between ball and body in the MJCF model."""
-
-ARMATURE_NUMERIC = "ballbot_tilt_armature"
-"""Name of the MJCF ``<numeric>`` holding the ball joint's per-dof armature (see :func:`mjcf`)."""
-
-_DIAGONAL_REL = 1e-12  # off-diagonal K below this (relative to its largest entry) is zero
-
-
-class MujocoUnavailable(BallbotInputError, ImportError):
-    """``mujoco`` is not installed; the message (one line) says how to install it."""
-
-
-def require_mujoco() -> ModuleType:
-    """Import ``mujoco``, or raise :class:`MujocoUnavailable` with the install command."""
-    try:
-        import mujoco
-    except ImportError:
-        raise MujocoUnavailable(INSTALL_HINT) from None
-    return mujoco
-
-
-# --------------------------------------------------------------------------- rotations
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def attitude_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R = Rz(psi) Ry(theta) Rx(phi), body to world, shape (3, 3)."""
-    return _rot_z(psi) @ _rot_y(theta) @ _rot_x(phi)
-
-
-def quat_to_matrix(q: Sequence[float] | np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (w, x, y, z), MuJoCo's order, shape (3, 3)."""
-    w, x, y, z = (float(v) for v in q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix, shape (4,).
-
-    Shepperd's method: the largest of the four squared components is taken from the trace, the
-    others from off-diagonal sums, so no division by a small number occurs.
-    """
-    r = np.asarray(r, dtype=float)
-    t = (r[0, 0] + r[1, 1] + r[2, 2], r[0, 0], r[1, 1], r[2, 2])
-    k = int(np.argmax(t))
-    if k == 0:
-        w = 0.5 * math.sqrt(max(0.0, 1.0 + t[0]))
-        q = [w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w),
-             (r[1, 0] - r[0, 1]) / (4 * w)]
-    elif k == 1:
-        x = 0.5 * math.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2]))
-        q = [(r[2, 1] - r[1, 2]) / (4 * x), x, (r[0, 1] + r[1, 0]) / (4 * x),
-             (r[0, 2] + r[2, 0]) / (4 * x)]
-    elif k == 2:
-        y = 0.5 * math.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2]))
-        q = [(r[0, 2] - r[2, 0]) / (4 * y), (r[0, 1] + r[1, 0]) / (4 * y), y,
-             (r[1, 2] + r[2, 1]) / (4 * y)]
-    else:
-        z = 0.5 * math.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2]))
-        q = [(r[1, 0] - r[0, 1]) / (4 * z), (r[0, 2] + r[2, 0]) / (4 * z),
-             (r[1, 2] + r[2, 1]) / (4 * z), z]
-    q_arr = np.array(q)
-    q_arr /= np.linalg.norm(q_arr)
-    return -q_arr if q_arr[0] < 0.0 else q_arr
-
-
-def _euler_rate_matrix(theta: float, psi: float) -> np.ndarray:
-    """E with omega_world = E [phi_dot, theta_dot, psi_dot] for R = Rz(psi) Ry(theta) Rx(phi).
-
-    omega = psi_dot z + theta_dot Rz(psi) y + phi_dot Rz(psi) Ry(theta) x.
-    """
-    ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
-    return np.array([[ct * cp, -sp, 0.0], [ct * sp, cp, 0.0], [-st, 0.0, 1.0]])
-
-
-# --------------------------------------------------------------------------- the model
-def wheel_inertia(robot: RobotParams) -> np.ndarray:
-    """K = I_a W^T W, the wheels' inertia seen by omega_rel (body axes), shape (3, 3) [kg m^2]."""
-    w = wheel_speed_matrix(robot.drive, robot.ball.radius)
-    return robot.drive.actuator_inertia * (w.T @ w)
-
-
-def armature_frame(robot: RobotParams) -> tuple[np.ndarray, np.ndarray]:
-    """The ball joint's armature and the frame in which K is diagonal.
-
-    Returns
-    -------
-    armature : ndarray, shape (3,)
-        Per-dof armature of the ball joint [kg m^2]: the diagonal of K, or its eigenvalues.
-    frame : ndarray, shape (3, 3)
-        V, a rotation whose columns are the joint axes in body axes (K = V diag(armature) V^T):
-        the identity when K is diagonal.
-    """
-    k = wheel_inertia(robot)
-    scale = float(np.max(np.abs(k)))
-    off = k - np.diag(np.diag(k))
-    if scale == 0.0 or float(np.max(np.abs(off))) <= _DIAGONAL_REL * scale:
-        return np.diag(k).copy(), np.eye(3)
-    values, vectors = np.linalg.eigh(k)
-    if np.linalg.det(vectors) < 0.0:  # a rotation, not a reflection
-        vectors[:, 2] = -vectors[:, 2]
-    return np.clip(values, 0.0, None), vectors
-
-
-def _check_frictionless(robot: RobotParams) -> None:
-    if not robot.friction.is_frictionless:
-        raise BallbotInputError(
-            f"robot '{robot.name}' has friction: the MuJoCo model has no friction laws and "
-            "models the frictionless robot only (set every friction coefficient to 0)"
-        )
-
-
-def _num(v: float) -> str:
-    return repr(float(v))
-
-
-def mjcf(
-    robot: RobotParams,
-    *,
-    timestep: float = 1e-3,
-    integrator: str = "RK4",
-    contact_timeconst: float = 5e-3,
-    sliding_friction: float = 2.0,
-    torsional_friction: float = 1.0,
-) -> str:
-    """MJCF text of the MuJoCo model equivalent to the derived 3D model of ``robot``.
-
-    See the module docstring for the model and where it is (not) equivalent.
-
-    Parameters
-    ----------
-    robot : RobotParams
-        A frictionless robot.
-    timestep : float
-        MuJoCo's integration step [s].
-    integrator : {"RK4", "Euler", "implicit", "implicitfast"}
-        MuJoCo's integrator.
-    contact_timeconst : float
-        Time constant of the ball-ground contact (``solref``, critically damped) [s]; MuJoCo
-        needs at least two steps. Smaller is stiffer: less sinking and creep.
-    sliding_friction : float
-        Friction coefficient against slip (dimensionless); large, as no slip is intended.
-    torsional_friction : float
-        Torsional friction coefficient [m] (largest spin torque per newton of normal force);
-        large, as no spin about the vertical is intended.
-
-    Returns
-    -------
-    str
-        The MJCF document. The ball joint's armature, which MJCF can only give as one number
-        per joint, is in the ``<numeric name="ballbot_tilt_armature">`` element (three values,
-        one per dof); :class:`MujocoBallbot` applies it after compiling. A model compiled from
-        the text by other means lacks the wheels' inertia unless it does the same.
-
-    Raises
-    ------
-    BallbotInputError
-        If the robot has friction, or a setting is out of range.
-    """
-    _check_frictionless(robot)
-    if not (math.isfinite(timestep) and timestep > 0.0):
-        raise BallbotInputError(f"timestep must be finite and > 0 [s], got {timestep!r}")
-    if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
-        raise BallbotInputError(
-            f"integrator must be one of RK4, Euler, implicit, implicitfast, not {integrator!r}")
-    if not contact_timeconst >= 2.0 * timestep:
-        raise BallbotInputError(
-            f"contact_timeconst must be >= 2 timesteps ({2 * timestep:g} s), "
-            f"got {contact_timeconst!r}")
-    for name, value in (("sliding_friction", sliding_friction),
-                        ("torsional_friction", torsional_friction)):
-        if not (math.isfinite(value) and value > 0.0):
-            raise BallbotInputError(f"{name} must be finite and > 0, got {value!r}")
-    armature, frame = armature_frame(robot)
-    ball, body = robot.ball, robot.body
-    # The body's inertia and centre of mass in the joint frame V (the identity in general).
-    j = frame.T @ body.inertia_tensor @ frame
-    com = frame.T @ np.array([0.0, 0.0, body.com_height])
-    body_quat = "" if np.array_equal(frame, np.eye(3)) else (
-        ' quat="' + " ".join(_num(v) for v in matrix_to_quat(frame)) + '"')
-    friction = f"{_num(sliding_friction)} {_num(torsional_friction)} 0"
-    # MuJoCo's order: Ixx Iyy Izz Ixy Ixz Iyz, entries of the tensor (Body.inertia_tensor)
-    full_inertia = " ".join(_num(j[a, b]) for a, b in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2),
-                                                         (1, 2)))
-    return f"""<mujoco model="ballbot {robot.name}">
-  <!-- Equivalent of ballbot.models.threed for robot '{robot.name}': see ballbot.crosscheck.
-       The ball joint's per-dof armature (the wheels' inertia) is the numeric
-       '{ARMATURE_NUMERIC}'. -->
-  <option timestep="{_num(timestep)}" integrator="{integrator}"
-          gravity="0 0 {_num(-robot.gravity)}" cone="elliptic"/>
-  <custom>
-    <numeric name="{ARMATURE_NUMERIC}" data="{' '.join(_num(a) for a in armature)}"/>
-  </custom>
-  <default>
-    <!-- On both geoms: MuJoCo mixes the two geoms' solref and solimp of a contact -->
-    <geom condim="4" friction="{friction}" solref="{_num(contact_timeconst)} 1"
-          solimp="0.99 0.999 0.001"/>
-  </default>
-  <worldbody>
-    <geom name="ground" type="plane" size="0 0 1"/>
-    <body name="ball" pos="0 0 {_num(ball.radius)}">
-      <freejoint name="ball"/>
-      <inertial pos="0 0 0" mass="{_num(ball.mass)}"
-                diaginertia="{_num(ball.inertia)} {_num(ball.inertia)} {_num(ball.inertia)}"/>
-      <geom name="ball" type="sphere" size="{_num(ball.radius)}"/>
-      <body name="body"{body_quat}>
-        <joint name="{BALL_JOINT}" type="ball"/>
-        <inertial pos="{' '.join(_num(v) for v in com)}" mass="{_num(body.mass)}"
-                  fullinertia="{full_inertia}"/>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
+__all__ = [
+    "ARMATURE_NUMERIC", "BALL_JOINT", "INSTALL_HINT", "MujocoBallbot", "MujocoUnavailable",
+    "armature_frame", "attitude_matrix", "matrix_to_quat", "mjcf", "mujoco_from_state",
+    "quat_to_matrix", "require_mujoco", "simulate_mujoco", "state_from_mujoco", "wheel_inertia",
+]
 
 
 # --------------------------------------------------------------------------- state maps
@@ -358,7 +109,7 @@ def state_from_mujoco(
     phi = math.atan2(r[2, 1], r[2, 2])
     psi = math.atan2(r[1, 0], r[0, 0])
     wx, wy, wz = r_ball @ np.asarray(qvel[3:6]) + r_joint @ np.asarray(qvel[6:9])
-    # omega = E [phi_dot, theta_dot, psi_dot] (_euler_rate_matrix) solved by hand: E is
+    # omega = E [phi_dot, theta_dot, psi_dot] (euler_rate_matrix) solved by hand: E is
     # triangular up to a rotation about z, and this runs once per controller sample.
     cp, sp = math.cos(psi), math.sin(psi)
     phi_dot = (cp * wx + sp * wy) / math.cos(theta)
@@ -400,7 +151,7 @@ def mujoco_from_state(
     qpos[3] = 1.0
     qpos[7:11] = matrix_to_quat(v.T @ r @ v)  # ball orientation I: joint = V^T R V
     omega_ball = np.array([-x[6] / radius, x[5] / radius, 0.0])
-    omega_body = _euler_rate_matrix(x[3], x[4]) @ x[7:10]
+    omega_body = euler_rate_matrix(x[3], x[4]) @ x[7:10]
     qvel = np.zeros(9)
     qvel[0:2] = x[5:7]
     qvel[3:6] = omega_ball
@@ -416,6 +167,9 @@ class MujocoBallbot:
     ----------
     robot : RobotParams, str or Path
         A frictionless robot (a loaded robot, a built-in name or a robot file).
+    xml : str, optional
+        The MJCF text to run, e.g. a file that ``ballbot export-model ROBOT --format mjcf``
+        wrote for this robot (default: :func:`mjcf` of the robot with ``settings``).
     **settings
         Passed to :func:`mjcf` (``timestep``, ``integrator``, ``contact_timeconst``, ...).
 
@@ -442,24 +196,18 @@ class MujocoBallbot:
         If the robot has friction or MuJoCo rejects the model (e.g. a non-physical inertia).
     """
 
-    def __init__(self, robot: Any, **settings: Any) -> None:
+    def __init__(self, robot: Any, *, xml: str | None = None, **settings: Any) -> None:
         from ballbot.robotfile import load_robot
 
         mujoco = require_mujoco()
         self._mj = mujoco
         self.robot: RobotParams = load_robot(robot)
-        self.xml = mjcf(self.robot, **settings)
-        try:
-            self.model = mujoco.MjModel.from_xml_string(self.xml)
-        except ValueError as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise BallbotInputError(
-                f"MuJoCo rejected the model of robot '{self.robot.name}': {first}") from None
+        if xml is not None and settings:
+            raise BallbotInputError("give MJCF text or settings for mjcf(), not both")
+        self.xml = mjcf(self.robot, **settings) if xml is None else xml
+        self.model = load_mjcf(self.xml, name=f"the model of robot '{self.robot.name}'")
         joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, BALL_JOINT)
         self._dof = int(self.model.jnt_dofadr[joint])
-        numeric = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_NUMERIC, ARMATURE_NUMERIC)
-        adr = int(self.model.numeric_adr[numeric])
-        self.model.dof_armature[self._dof:self._dof + 3] = self.model.numeric_data[adr:adr + 3]
         _, self.frame = armature_frame(self.robot)
         self.wheel_speed_matrix = wheel_speed_matrix(self.robot.drive, self.robot.ball.radius)
         self._wt = np.ascontiguousarray(self.wheel_speed_matrix.T)
