@@ -1,6 +1,6 @@
 """Benchmarks of the simulation paths on one scenario (issue 6, section 2). Not a test.
 
-``python benchmarks/run.py [--json] [--quick]``
+``python benchmarks/run.py [--json] [--quick] [--scaling | --scaling-only]``
 
 One process times, on the same closed loop (3D model of Pham et al.'s ball segway with wheel
 inertia and friction, the double-loop controller of the ``pham-balance`` scenario, 2 deg roll and
@@ -29,7 +29,9 @@ cold and a warm ``ballbot simulate pham-balance --out DIR`` process (with ``--mo
 the compiled loop, so its cold time includes the compile). Wall times are the best of a few
 repeats (the machine may be shared); nothing here asserts a time. Progress lines (what is being
 timed) go to stderr. Without numba (``pip install "ballbot[fast]"``) the compiled rows are
-skipped, with a line saying so.
+skipped, with a line saying so. ``--scaling`` adds how cost grows with batch size, horizon,
+threads and Dask sweep workers (:mod:`scaling`, beside this script); ``--scaling-only`` runs that
+section alone.
 """
 
 from __future__ import annotations
@@ -243,7 +245,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", type=int, nargs="*", default=[256, 1024],
                     help="batch sizes (default: 256 1024)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats of the fast timings")
+    ap.add_argument("--scaling", action="store_true",
+                    help="also how cost grows: batch size, horizon, threads, Dask sweep workers "
+                         "(benchmarks/scaling.py; a few minutes more)")
+    ap.add_argument("--scaling-only", action="store_true",
+                    help="only the --scaling section (with the machine's description)")
     args = ap.parse_args(argv)
+    if args.scaling_only:
+        return _scaling_only(args)
 
     from ballbot.fastsim import simulate_batch, simulate_fast
     from ballbot.fastsim.batch import default_threads
@@ -356,11 +365,48 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quick:
         report["jit"] = {"skipped": missing} if missing else jit_times()
         report["cli"] = cli_times()
+    if args.scaling:
+        report["scaling"] = _scaling(missing, args.repeats)
     if args.json:
         print(json.dumps(report, indent=2, default=float))
     else:
         _print(report)
     return 0
+
+
+def _scaling(missing: str | None, repeats: int) -> dict[str, Any]:
+    """The --scaling section (benchmarks/scaling.py), or why it is skipped."""
+    if missing:
+        return {"skipped": missing}
+    from scaling import scaling  # benchmarks/scaling.py, beside this script
+
+    return scaling(setup(True), max(1, repeats // 2), progress)
+
+
+def _scaling_only(args: argparse.Namespace) -> int:
+    from ballbot.fastsim.batch import default_threads
+
+    load_start = os.getloadavg()
+    report = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
+                          "processor": platform.processor(), "cores": default_threads(),
+                          "load_average_start": load_start},
+              "scaling": _scaling(fast_path_missing(), args.repeats)}
+    report["machine"]["load_average_end"] = os.getloadavg()
+    if args.json:
+        print(json.dumps(report, indent=2, default=float))
+    else:
+        print(f"machine: {report['machine']}")
+        _print_scaling(report["scaling"])
+    return 0
+
+
+def _print_scaling(sc: dict[str, Any]) -> None:
+    if "skipped" in sc:
+        print(f"scaling: skipped: {sc['skipped']}")
+        return
+    from scaling import print_scaling
+
+    print_scaling(sc)
 
 
 def _print(report: dict[str, Any]) -> None:
@@ -379,6 +425,8 @@ def _print(report: dict[str, Any]) -> None:
     for key in ("single_rollout_vs_mujoco", "jit", "cli"):
         if report.get(key):
             print(f"{key}: {json.dumps(report[key])}")
+    if "scaling" in report:
+        _print_scaling(report["scaling"])
 
 
 def _vs_mujoco(rows: list[dict[str, Any]]) -> dict[str, float]:
