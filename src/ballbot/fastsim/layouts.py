@@ -113,3 +113,18 @@ def record_class(layout: Any) -> type:
         setattr(module, name, cls)
         _RECORDS[key] = cls
     return cls
+
+
+EnvBatch = namedtuple("EnvBatch", [
+    "x", "status", "t", "params", "px", "wheels", "limit", "cos_fall", "x0", "ref", "action",
+    "residual", "base", "applied"])
+"""The learning environments stepped one control period at a time (``kernel/stepper.py``,
+:mod:`ballbot.fastsim.stepper`); per environment (first axis, N in all): the state ``x``
+(N, n_x), its ``status`` (N,) (an index of :data:`ballbot.simulation.grid.STATUSES`; stepped
+only while ``ok``) and episode time ``t`` [s], the model's parameter vector ``params`` (N, N_P)
+and its prepared form ``px`` (N, N_PX), the drive's ``W^T`` ``wheels`` (N, 3, n_u), the actuator
+torque ``limit`` [N m] (N, n_u), ``cos_fall`` (N,), the episode's initial state ``x0`` (the
+odometry's start), the base controller's reference ``ref`` (N, 6), the caller's torques
+``action`` (N, n_u) [N m], ``residual`` (N,) (nonzero: ``action`` is added to the base
+controller's command), and written: the base command ``base`` and the torques ``applied`` over
+the period (N, n_u)."""

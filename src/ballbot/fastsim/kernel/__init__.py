@@ -17,6 +17,7 @@ one module in the model cache, compiled by numba (``cache=True``).
 ``hardware.py``    wheel angles and speeds, the sensor model, the computation delay
 ``controller.py``  the controller sample: the law's printed functions on the kernel's records
 ``loops.py``       the entry points: RK4 blocks of lanes, one RK45 rollout, the recorded rows
+``stepper.py``     learning environments: one control period of many, the caller's torques
 =================  ==========================================================================
 
 To change the compiled loop, change these files (and ``fastsim/layouts.py`` for what the Python
@@ -24,5 +25,5 @@ side hands in); the kernel key covers their text, so the next run regenerates an
 """
 
 PARTS: tuple[str, ...] = ("common", "rk4", "dopri", "crossing", "rk45", "hardware",
-                          "controller", "loops")
+                          "controller", "loops", "stepper")
 """The template files in the order they are joined."""
