@@ -64,12 +64,15 @@ class PeriodStepper:
         pre-drawn sensor noise.
     max_delay : int
         Largest measurement or computation delay [samples] an episode may have.
+    max_pushes : int
+        Largest number of pushes an episode may have.
     threads : int
         Worker threads of :meth:`step`.
     """
 
     def __init__(self, plant: Any, controller: Any, n: int, *, step: float = 1e-3,
-                 max_samples: int = 1001, max_delay: int = 4, threads: int = 1) -> None:
+                 max_samples: int = 1001, max_delay: int = 4, max_pushes: int = 2,
+                 threads: int = 1) -> None:
         check_plant(plant)
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise BallbotInputError(f"the number of environments must be an integer >= 1, "
@@ -110,9 +113,10 @@ class PeriodStepper:
             np.zeros((n, d, N_Y)), np.zeros((n, N_Y)), np.zeros((n, d, n_u)),
             np.zeros((n, d), dtype=np.bool_), np.zeros(n, dtype=np.bool_),
             np.zeros(n, dtype=np.int64))
-        self.dist = Disturbances(n=np.zeros(n, np.int64), start=np.zeros((n, 1)),
-                                 end=np.zeros((n, 1)), force=np.zeros((n, 1, 3)),
-                                 height=np.zeros((n, 1)), torque=np.zeros((n, 1, 3)))
+        k = max(1, int(max_pushes))
+        self.dist = Disturbances(n=np.zeros(n, np.int64), start=np.zeros((n, k)),
+                                 end=np.zeros((n, k)), force=np.zeros((n, k, 3)),
+                                 height=np.zeros((n, k)), torque=np.zeros((n, k, 3)))
         self.threads = max(1, int(threads))
         self._chunks = _chunks(n, self.threads)
         self._scratch = [np.empty(self.kernel.W_ROWS * LANES) for _ in self._chunks]
@@ -122,7 +126,7 @@ class PeriodStepper:
     # ------------------------------------------------------------------ episodes
     def reset(self, e: int, x0: np.ndarray, *, robot: Any = None, torque_limit: Any = None,
               fall_tilt: float | None = math.radians(30), sensors: Any = None,
-              delay_steps: int = 0, seed: Any = None, push: Any = None,
+              delay_steps: int = 0, seed: Any = None, pushes: Any = None,
               residual: bool = False) -> None:
         """Start environment ``e``'s episode.
 
@@ -144,12 +148,13 @@ class PeriodStepper:
             Computation delay [samples].
         seed : int or numpy Generator
             The sensor noise's seed (:func:`ballbot.fastsim.sensors.prepare_hardware`).
-        push : ForceImpulse or TorquePulse, optional
-            A push over whole periods (start and end are rounded to the period grid).
+        pushes : sequence of ForceImpulse or TorquePulse, optional
+            At most ``max_pushes``, each over whole periods (start and end rounded to the
+            period grid, at least one period long).
         residual : bool
             Add the caller's torques to the base controller's command.
         """
-        from ballbot.fastsim.batch import _disturbance_arrays, _limits
+        from ballbot.fastsim.batch import _limits
 
         env = self.env
         x0 = np.asarray(x0, dtype=float)
@@ -173,23 +178,31 @@ class PeriodStepper:
         self.hw.real[e] = hw.h_real[0]
         self.hw.J[e] = hw.h_J[0]
         self.hw.noise[e] = hw.h_noise[0] if hw.h_noise.shape[1] == self.max_samples else 0.0
-        d = self.dist
-        if push is None:
-            d.n[e] = 0
-        else:
-            one = _disturbance_arrays([(push,)])
-            dt = self.dt
-            start = round(float(one.start[0, 0]) / dt) * dt
-            end = max(start + dt, round(float(one.end[0, 0]) / dt) * dt)
-            d.n[e] = 1
-            d.start[e, 0] = start - 0.5 * dt  # the kernel tests each period's midpoint
-            d.end[e, 0] = end - 0.5 * dt
-            d.force[e] = one.force[0]
-            d.height[e] = one.height[0]
-            d.torque[e] = one.torque[0]
+        self._set_pushes(e, () if pushes is None else tuple(pushes))
         self.kernel.env_reset(e, env, self.law, self.hw, self.mem)
 
     # ------------------------------------------------------------------ stepping
+    def _set_pushes(self, e: int, pushes: tuple[Any, ...]) -> None:
+        from ballbot.fastsim.batch import _disturbance_arrays
+
+        d = self.dist
+        if len(pushes) > d.start.shape[1]:
+            raise BallbotInputError(f"at most {d.start.shape[1]} pushes per episode "
+                                    f"(max_pushes), got {len(pushes)}")
+        d.n[e] = len(pushes)
+        if not pushes:
+            return
+        arr = _disturbance_arrays([pushes])
+        dt = self.dt
+        for k in range(len(pushes)):
+            start = round(float(arr.start[0, k]) / dt) * dt
+            end = max(start + dt, round(float(arr.end[0, k]) / dt) * dt)
+            d.start[e, k] = start  # on the grid: the kernel tests each period's midpoint
+            d.end[e, k] = end
+            d.force[e, k] = arr.force[0, k]
+            d.height[e, k] = arr.height[0, k]
+            d.torque[e, k] = arr.torque[0, k]
+
     def step(self) -> None:
         """Advance every ``ok`` environment by one period with the torques in ``env.action``
         (and ``env.ref`` the base controller's reference)."""

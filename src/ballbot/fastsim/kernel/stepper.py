@@ -9,12 +9,12 @@ variant), the same sensor model, computation delay and controller sample (``_hw_
 ``_hw_apply``, ``_controller_sample``: the law printed from its one definition) and the same
 divergence and fall tests per RK4 step. What differs from a rollout: the torques come from the
 caller once per period (plus the law's command in residual mode), a push acts over whole periods
-(its start and end lie on the period grid), and a fall stops the environment at the end of the
+(the kernel tests each period's midpoint against its start and end), and a fall stops the environment at the end of the
 RK4 step whose state is beyond the fall tilt (no crossing search: the episode ends there).
 
 Arguments: ``env`` an EnvBatch (:mod:`ballbot.fastsim.layouts`), ``law`` the law's records (one
 row per environment), ``hw`` the Hardware tables and ``mem`` a LaneMemory, both with one row per
-environment, ``dist`` Disturbances with one row per environment (one pulse each: the push).
+environment, ``dist`` Disturbances with one row per environment (its pushes).
 """
 
 import math
@@ -103,7 +103,7 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
     stepped = np.zeros(L, dtype=np.bool_)   # stepped this period (measured at its end)
     aug = np.zeros(L, dtype=np.bool_)      # wheel angles integrated: only the encoders read them
     runs = np.empty(L, dtype=np.int64)
-    act = np.zeros((L, 1), dtype=np.bool_)
+    act = np.zeros((L, dist.start.shape[1]), dtype=np.bool_)
     lane_dist = np.zeros(L, dtype=np.bool_)
     x1 = np.empty(N_X)
     q1 = np.empty(N_Q)
@@ -141,10 +141,11 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
         for i in range(n_u):
             zw[j, i] = mem.zw[e, i]
         mid = env.t[e] + 0.5 * dt
-        if dist.n[e] > 0 and dist.start[e, 0] <= mid < dist.end[e, 0]:
-            act[j, 0] = True
-            lane_dist[j] = True
-            has_d = True
+        for d in range(dist.n[e]):
+            if dist.start[e, d] <= mid < dist.end[e, d]:
+                act[j, d] = True
+                lane_dist[j] = True
+                has_d = True
         aug[j] = hw.flags[e, H_SENS] != 0
         alive[j] = True
         stepped[j] = True
