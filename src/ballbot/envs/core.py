@@ -163,7 +163,7 @@ class EnvCore:
                            residual=self.residual)
         self._set_reference(np.array([e]))
 
-    def _set_reference(self, idx: np.ndarray) -> None:
+    def _set_reference(self, idx: Any) -> None:
         """The base controller's reference ``[x, y, vx, vy, psi, psi_rate]`` at the period's
         start: hold the start, follow the velocity command, or go to the current waypoint."""
         ref = self.stepper.env.ref
@@ -174,11 +174,12 @@ class EnvCore:
             ref[idx, 4] = x0[:, 4]
             ref[idx, 5] = 0.0
         elif self.task == "velocity":
-            t = (self.steps[idx] * self.dt)[:, None]
+            t = self.steps[idx] * self.dt
             cmd = self.command[idx]
-            ref[idx, :2] = x0[:, :2] + t * cmd[:, :2]
+            ref[idx, 0] = x0[:, 0] + t * cmd[:, 0]
+            ref[idx, 1] = x0[:, 1] + t * cmd[:, 1]
             ref[idx, 2:4] = cmd[:, :2]
-            ref[idx, 4] = x0[:, 4] + t[:, 0] * cmd[:, 2]
+            ref[idx, 4] = x0[:, 4] + t * cmd[:, 2]
             ref[idx, 5] = cmd[:, 2]
         else:
             k = np.minimum(self.wp_index[idx], self.n_waypoints - 1)
@@ -248,7 +249,10 @@ class EnvCore:
         terminated = failed | done_wp
         truncated = (self.steps >= self.max_steps) & ~terminated
         success = truncated | (done_wp & ~failed)
-        self._set_reference(np.arange(self.n))
+        if self.task == "velocity":
+            self._set_reference(slice(None))
+        elif self.task == "waypoints" and reached.any():
+            self._set_reference(np.flatnonzero(reached))
         obs = self.observations()
         if active is not None:
             r = np.where(active, r, 0.0)
@@ -272,7 +276,7 @@ class EnvCore:
         if self.task == "waypoints":
             out["waypoints_reached"] = int(self.wp_index[e])
         if self.draws[e] is not None:
-            out["randomized"] = self.draws[e].values
+            out["randomized"] = dict(self.draws[e].values)
         return out
 
     def close(self) -> None:

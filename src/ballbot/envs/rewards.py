@@ -36,7 +36,7 @@ class RewardWeights:
 def tilt(x: np.ndarray) -> np.ndarray:
     """Tilt ``arccos(cos(phi) cos(theta))`` of states (..., 10) [rad]."""
     c = np.cos(x[..., 2]) * np.cos(x[..., 3])
-    return np.arccos(np.clip(c, -1.0, 1.0))
+    return np.arccos(np.minimum(c, 1.0))  # |c| <= 1 but for rounding above 1
 
 
 def upright(x: np.ndarray, fall_tilt: np.ndarray) -> np.ndarray:
@@ -46,7 +46,8 @@ def upright(x: np.ndarray, fall_tilt: np.ndarray) -> np.ndarray:
 
 def effort(applied: np.ndarray, torque_scale: np.ndarray, w: RewardWeights) -> np.ndarray:
     """``effort_weight * mean((tau / tau_max)^2)`` per environment."""
-    return w.effort_weight * np.mean((applied / torque_scale) ** 2, axis=-1)
+    z = applied / torque_scale
+    return (w.effort_weight / z.shape[-1]) * np.einsum("...i,...i->...", z, z)
 
 
 def reward(task: str, x: np.ndarray, applied: np.ndarray, fall_tilt: np.ndarray,

@@ -78,6 +78,6 @@ def check_actions(actions: object, n: int, n_u: int, bound: np.ndarray) -> np.nd
         want = f"({n_u},)" if n == 1 else f"({n}, {n_u})"
         raise ActionError(f"action must have shape {want}, got shape {a.shape}")
     a = a.reshape(n, n_u)
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ActionError(f"action must be finite, got {a.tolist()}")
-    return np.clip(a, -bound, bound)
+    return np.minimum(np.maximum(a, -bound), bound)

@@ -120,6 +120,7 @@ class PeriodStepper:
         self.threads = max(1, int(threads))
         self._chunks = _chunks(n, self.threads)
         self._scratch = [np.empty(self.kernel.W_ROWS * LANES) for _ in self._chunks]
+        self._entry: Any = None
         self._pool = (ThreadPoolExecutor(max_workers=len(self._chunks))
                       if len(self._chunks) > 1 else None)
 
@@ -214,8 +215,14 @@ class PeriodStepper:
 
     def _run(self, k: int) -> None:
         e0, e1 = self._chunks[k]
-        self.kernel.env_step_range(e0, e1, self.n_sub, self.h, self.dt, self.env, self.law,
-                                   self.hw, self.mem, self.dist, self._scratch[k])
+        args = (e0, e1, self.n_sub, self.h, self.dt, self.env, self.law, self.hw, self.mem,
+                self.dist, self._scratch[k])
+        if self._entry is not None:
+            self._entry(*args)
+            return
+        fn = self.kernel.env_step_range
+        fn(*args)
+        self._entry = _compiled_entry(fn)
 
     @property
     def measurement(self) -> np.ndarray:
@@ -236,6 +243,23 @@ class PeriodStepper:
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
+
+
+def _compiled_entry(dispatcher: Any) -> Any:
+    """The compiled function a numba dispatcher has (one signature), or None.
+
+    A call through the dispatcher types every argument in Python first: for the stepper's
+    named tuples of ~70 arrays that took ~100 us a call, five times the period's arithmetic of
+    one environment (measured); the compiled overload's own entry point unboxes them in ~15 us.
+    The arguments keep their types from call to call (the same arrays), so the one overload is
+    the one the dispatcher would pick. ``overloads`` and ``entry_point`` are numba's
+    attributes, not its documented API: without them the dispatcher is used.
+    """
+    try:
+        (cres,) = dispatcher.overloads.values()
+        return cres.entry_point
+    except (AttributeError, ValueError):
+        return None
 
 
 def _chunks(n: int, threads: int) -> list[tuple[int, int]]:
