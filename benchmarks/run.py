@@ -243,7 +243,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", type=int, nargs="*", default=[256, 1024],
                     help="batch sizes (default: 256 1024)")
     ap.add_argument("--repeats", type=int, default=7, help="repeats of the fast timings")
+    ap.add_argument("--envs", action="store_true",
+                    help="add the learning environments' env-steps/s (benchmarks/envs.py)")
+    ap.add_argument("--envs-only", action="store_true",
+                    help="time only the learning environments")
     args = ap.parse_args(argv)
+    if args.envs_only:
+        report = {"environments": _env_section()}
+        print(json.dumps(report, indent=2, default=float) if args.json
+              else _env_lines(report["environments"]))
+        return 0
 
     from ballbot.fastsim import simulate_batch, simulate_fast
     from ballbot.fastsim.batch import default_threads
@@ -356,6 +365,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quick:
         report["jit"] = {"skipped": missing} if missing else jit_times()
         report["cli"] = cli_times()
+    if args.envs:
+        report["environments"] = {"skipped": missing} if missing else _env_section()
     if args.json:
         print(json.dumps(report, indent=2, default=float))
     else:
@@ -376,9 +387,26 @@ def _print(report: dict[str, Any]) -> None:
             print(f"{'':<4}vs fast rk4: max |dx| {r['max_abs_diff_vs_fast_position_m']:.1e} m, "
                   f"{r['max_abs_diff_vs_fast_angles_rad']:.1e} rad, "
                   f"{r['max_abs_diff_vs_fast_rates']:.1e} rad/s or m/s; status {r['status']}")
+    if "environments" in report:
+        print("environments (env-steps/s):")
+        print(_env_lines(report["environments"]))
     for key in ("single_rollout_vs_mujoco", "jit", "cli"):
         if report.get(key):
             print(f"{key}: {json.dumps(report[key])}")
+
+
+def _env_section() -> dict[str, Any]:
+    """The learning environments' env-steps per second (benchmarks/envs.py)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from envs import env_throughput
+
+    progress("timing the learning environments (single, vector 16/256/4096, MuJoCo env)")
+    return env_throughput()
+
+
+def _env_lines(section: dict[str, Any]) -> str:
+    return "\n".join(f"{k:<45} {v:,.0f}" if isinstance(v, float) else f"{k:<45} {v}"
+                     for k, v in section.items())
 
 
 def _vs_mujoco(rows: list[dict[str, Any]]) -> dict[str, float]:
