@@ -118,7 +118,7 @@ def env_throughput(sizes: tuple[int, ...] = (16, 256, 4096), threads: int = 2,
             mj.reset(seed=0)
             ctrl = _lqr()
 
-            def mj_step(m: MujocoBalanceEnv = mj) -> None:
+            def mj_step(m: MujocoBalanceEnv = mj, ctrl: Any = ctrl) -> None:
                 x = m.sim.state()
                 _, _, term, _, _ = m.step(ctrl(x))
                 if term:

@@ -94,7 +94,6 @@ class PeriodStepper:
         self.law = law_records(self.kernel, self._law, [params] * n)
         self.max_samples = int(max_samples)
         self.max_delay = int(max_delay)
-        n_p = plant.parameters.shape[0]
         n_px = self.kernel.N_PX
         self.env = EnvBatch(
             x=np.zeros((n, n_x)), status=np.zeros(n, np.int64), t=np.zeros(n),

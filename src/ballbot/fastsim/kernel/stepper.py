@@ -9,8 +9,9 @@ variant), the same sensor model, computation delay and controller sample (``_hw_
 ``_hw_apply``, ``_controller_sample``: the law printed from its one definition) and the same
 divergence and fall tests per RK4 step. What differs from a rollout: the torques come from the
 caller once per period (plus the law's command in residual mode), a push acts over whole periods
-(the kernel tests each period's midpoint against its start and end), and a fall stops the environment at the end of the
-RK4 step whose state is beyond the fall tilt (no crossing search: the episode ends there).
+(the kernel tests each period's midpoint against its start and end), and a fall stops the
+environment at the end of the RK4 step whose state is beyond the fall tilt (no crossing search:
+the episode ends there).
 
 Arguments: ``env`` an EnvBatch (:mod:`ballbot.fastsim.layouts`), ``law`` the law's records (one
 row per environment), ``hw`` the Hardware tables and ``mem`` a LaneMemory, both with one row per
@@ -150,7 +151,7 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
         alive[j] = True
         stepped[j] = True
         n_alive += 1
-    for s in range(n_sub):
+    for _ in range(n_sub):
         if n_alive == 0:
             break
         hh = 0.5 * h
