@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.envs import rewards as rw
+from ballbot.envs.rewards import RewardWeights, reward
 from ballbot.envs.spaces import TASKS, check_actions
 from ballbot.errors import BallbotInputError
 
@@ -54,7 +54,7 @@ class EnvCore:
                  fall_tilt: float = math.radians(30.0), max_tilt: float | None = None,
                  max_speed: float = 0.5, max_yaw_rate: float = 0.5, n_waypoints: int = 3,
                  waypoint_radius: float = 0.15, randomization: Any = None,
-                 weights: rw.RewardWeights | None = None, threads: int = 1) -> None:
+                 weights: RewardWeights | None = None, threads: int = 1) -> None:
         import ballbot as bb
         from ballbot.envs.randomization import DomainRandomizer
         from ballbot.fastsim.stepper import PeriodStepper
@@ -108,7 +108,7 @@ class EnvCore:
         self.max_yaw_rate = float(max_yaw_rate)
         self.n_waypoints = int(n_waypoints)
         self.waypoint_radius = float(waypoint_radius)
-        self.weights = weights or rw.RewardWeights()
+        self.weights = weights or RewardWeights()
         n_push = 0 if self.randomizer is None else len(self.randomizer.spec.base.disturbances)
         self.stepper = PeriodStepper(self.plant, self.controller, self.n, step=step,
                                      max_samples=self.max_steps + 1, max_pushes=max(1, n_push),
@@ -242,7 +242,7 @@ class EnvCore:
             progress = d_before - d_after
             reached = (d_after < self.waypoint_radius) & ~failed
             self.wp_index += reached
-        r = rw.reward(self.task, env.x, env.applied, self.fall, self.scale, self.weights,
+        r = reward(self.task, env.x, env.applied, self.fall, self.scale, self.weights,
                       hold=self.x0[:, :2], command=self.command, progress=progress,
                       reached=reached, failed=failed)
         done_wp = self.wp_index >= self.n_waypoints if self.task == "waypoints" else reached
