@@ -250,9 +250,18 @@ def main(argv: list[str] | None = None) -> int:
                          "(benchmarks/scaling.py; a few minutes more)")
     ap.add_argument("--scaling-only", action="store_true",
                     help="only the --scaling section (with the machine's description)")
+    ap.add_argument("--envs", action="store_true",
+                    help="add the learning environments' env-steps/s (benchmarks/envs.py)")
+    ap.add_argument("--envs-only", action="store_true",
+                    help="time only the learning environments")
     args = ap.parse_args(argv)
     if args.scaling_only:
         return _scaling_only(args)
+    if args.envs_only:
+        report = {"environments": _env_section()}
+        print(json.dumps(report, indent=2, default=float) if args.json
+              else _env_lines(report["environments"]))
+        return 0
 
     from ballbot.fastsim import simulate_batch, simulate_fast
     from ballbot.fastsim.batch import default_threads
@@ -367,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
         report["cli"] = cli_times()
     if args.scaling:
         report["scaling"] = _scaling(missing, args.repeats)
+    if args.envs:
+        report["environments"] = {"skipped": missing} if missing else _env_section()
     if args.json:
         print(json.dumps(report, indent=2, default=float))
     else:
@@ -422,11 +433,28 @@ def _print(report: dict[str, Any]) -> None:
             print(f"{'':<4}vs fast rk4: max |dx| {r['max_abs_diff_vs_fast_position_m']:.1e} m, "
                   f"{r['max_abs_diff_vs_fast_angles_rad']:.1e} rad, "
                   f"{r['max_abs_diff_vs_fast_rates']:.1e} rad/s or m/s; status {r['status']}")
+    if "environments" in report:
+        print("environments (env-steps/s):")
+        print(_env_lines(report["environments"]))
     for key in ("single_rollout_vs_mujoco", "jit", "cli"):
         if report.get(key):
             print(f"{key}: {json.dumps(report[key])}")
     if "scaling" in report:
         _print_scaling(report["scaling"])
+
+
+def _env_section() -> dict[str, Any]:
+    """The learning environments' env-steps per second (benchmarks/envs.py)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from envs import env_throughput
+
+    progress("timing the learning environments (single, vector 16/256/4096, MuJoCo env)")
+    return env_throughput()
+
+
+def _env_lines(section: dict[str, Any]) -> str:
+    return "\n".join(f"{k:<45} {v:,.0f}" if isinstance(v, float) else f"{k:<45} {v}"
+                     for k, v in section.items())
 
 
 def _vs_mujoco(rows: list[dict[str, Any]]) -> dict[str, float]:
