@@ -38,6 +38,7 @@ from ballbot.imu import (
 )
 from ballbot.models.factory import make_plant
 from ballbot.models.newton_euler import NewtonEulerBallbot, euler_rate_matrix, rotation
+from ballbot.models.states import STATE_NAMES
 from ballbot.params import Imu, InertialSensor
 from ballbot.robotfile import load_robot, parse_robot, resolve_robot_path, robot_to_dict
 from ballbot.scenarios import load_scenario, parse_scenario, run_scenario
@@ -331,7 +332,12 @@ def test_scenario_imu_errors_are_one_line(sections, field, allowed):
     assert "\n" not in msg and f"field '{field}'" in msg and allowed in msg
 
 
-def test_the_loop_refuses_raw_sensors_it_cannot_run_yet():
-    sc = parse_scenario(_scenario(imu={}, estimator={}))
-    with pytest.raises(BallbotInputError, match="not run by the simulation loop yet"):
-        run_scenario(sc)
+def test_the_loop_runs_the_raw_sensors_of_a_scenario():
+    # the refusal of parts A and B is gone: the reference loop runs imu: + estimator:, and the
+    # controller receives the estimate (the <state>_meas signals) instead of the true state
+    sc = parse_scenario(_scenario(imu={}, estimator={}, duration=0.3))
+    res = run_scenario(sc)
+    assert res.status == "ok"
+    est = np.column_stack([res.signals[f"{n}_meas"] for n in STATE_NAMES])
+    assert np.array_equal(est - res.states, np.column_stack(
+        [res.signals[f"{n}_est_err"] for n in STATE_NAMES]))

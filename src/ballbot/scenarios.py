@@ -560,14 +560,12 @@ def run_scenario(scenario: Scenario | str | Path, *, design_robot: RobotParams |
         disturbances=scenario.disturbances, torque_limit=effective_torque_limit(scenario),
         fall_tilt=scenario.fall_tilt, integrator=scenario.integrator,
     )
-    if scenario.imu is not None:
-        raise BallbotInputError(f"{scenario.source_file or scenario.name}: imu: and estimator: "
-                                "are not run by the simulation loop yet (ballbot.imu and "
-                                "ballbot.estimators run them offline)")
     if (scenario.sensors is not None or scenario.actuators is not None
-            or scenario.delay_steps > 0):
+            or scenario.delay_steps > 0 or scenario.imu is not None):
         kwargs.update(sensors=scenario.sensors, actuators=scenario.actuators,
                       delay_steps=scenario.delay_steps, seed=scenario.seed)
+    if scenario.imu is not None:
+        kwargs.update(imu=scenario.imu, estimator=scenario.estimator)
     kwargs.update(overrides)
     if hasattr(controller, "attach_reference"):
         controller.attach_reference(kwargs["reference"])  # the MPC's preview of the reference

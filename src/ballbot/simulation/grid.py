@@ -9,6 +9,11 @@ and integrate the plant on the grid built here, so that they agree to rounding:
 * each interval cut at the disturbances' start and end times strictly inside it (breakpoints
   within ``1e-12 max(1, |b|)`` of a cut are merged with it: :func:`split`), so that a pulse acts
   on exactly its own time;
+* with raw sensors sampled ``m`` times per interval (``imu_samples``, :mod:`ballbot.imu`), each
+  interval first cut at the IMU's sample instants ``t_k + j * (dt / m)``, ``j = 1 .. m - 1``
+  (those more than the merge tolerance before the interval's end), then each piece at the
+  disturbances; a segment that starts at an IMU sample is flagged (``ssample``). With
+  ``m = 1`` the grid is the one without raw sensors;
 * a segment of length ``s`` integrated with ``max(1, ceil(rk4_substeps * s / dt - 1e-9))`` RK4
   steps (:func:`rk4_steps`; the error-controlled integrators choose their own).
 
@@ -92,6 +97,11 @@ class TimeGrid:
         Segment bounds [s].
     sn : ndarray of int, shape (m,)
         RK4 steps of each segment (:func:`rk4_steps`).
+    ssample : ndarray of bool, shape (m,)
+        Whether the raw sensors sample at the segment's start (every interval's first segment,
+        and with ``imu_samples > 1`` the IMU's instants inside it).
+    imu_dt : float
+        The IMU's sample period ``dt / imu_samples`` [s].
     """
 
     it0: np.ndarray
@@ -101,6 +111,8 @@ class TimeGrid:
     st0: np.ndarray
     st1: np.ndarray
     sn: np.ndarray
+    ssample: np.ndarray | None = None
+    imu_dt: float = 0.0
 
     @property
     def n_intervals(self) -> int:
@@ -112,9 +124,27 @@ class TimeGrid:
         for g in range(int(self.iseg0[k]), int(self.iseg1[k])):
             yield float(self.st0[g]), float(self.st1[g]), int(self.sn[g])
 
+    def sampled_segments(self, k: int) -> Iterator[tuple[float, float, int, bool]]:
+        """``(s0, s1, rk4_steps, imu_sample_at_s0)`` of interval ``k``'s segments, in order."""
+        first = int(self.iseg0[k])
+        for g in range(first, int(self.iseg1[k])):
+            sample = g == first or (self.ssample is not None and bool(self.ssample[g]))
+            yield float(self.st0[g]), float(self.st1[g]), int(self.sn[g]), sample
+
+
+def imu_cuts(t0: float, t1: float, imu_dt: float, imu_samples: int) -> list[float]:
+    """The IMU's sample instants ``t0 + j * imu_dt`` inside ``(t0, t1)``, ``0 < j < m``, that lie
+    more than the merge tolerance before ``t1`` (:data:`MERGE_REL`)."""
+    out = []
+    for j in range(1, int(imu_samples)):
+        tau = t0 + j * imu_dt
+        if tau < t1 - MERGE_REL * max(1.0, abs(tau)):
+            out.append(tau)
+    return out
+
 
 def time_grid(dt: float, t_final: float, breakpoints: Sequence[float],
-              rk4_substeps: int = 1) -> TimeGrid:
+              rk4_substeps: int = 1, imu_samples: int = 1) -> TimeGrid:
     """The grid of a run (module docstring).
 
     Parameters
@@ -127,21 +157,29 @@ def time_grid(dt: float, t_final: float, breakpoints: Sequence[float],
         Sorted disturbance start and end times [s].
     rk4_substeps : int
         RK4 steps per sample period (only ``sn`` depends on it).
+    imu_samples : int
+        Raw-sensor samples per interval ``m >= 1`` (module docstring).
     """
     n_int = interval_count(t_final, dt)
+    m = int(imu_samples)
+    imu_dt = dt / m
     it0 = np.arange(n_int, dtype=np.float64) * dt
     it1 = np.append(it0[1:], t_final)
-    if not breakpoints:  # one segment per interval
+    if not breakpoints and m == 1:  # one segment per interval
         idx = np.arange(n_int, dtype=np.int64)
         return TimeGrid(it0, it1, idx, idx + 1, it0.copy(), it1.copy(),
-                        rk4_steps(rk4_substeps, it1 - it0, dt))
-    iseg0, iseg1, st0, st1 = [], [], [], []
+                        rk4_steps(rk4_substeps, it1 - it0, dt), np.ones(n_int, bool), imu_dt)
+    iseg0, iseg1, st0, st1, sample = [], [], [], [], []
     for k in range(n_int):
         iseg0.append(len(st0))
-        for s0, s1 in split(float(it0[k]), float(it1[k]), breakpoints):
-            st0.append(s0)
-            st1.append(s1)
+        t0, t1 = float(it0[k]), float(it1[k])
+        cuts = [t0, *imu_cuts(t0, t1, imu_dt, m), t1]
+        for a0, a1 in zip(cuts[:-1], cuts[1:], strict=True):
+            for i, (s0, s1) in enumerate(split(a0, a1, breakpoints)):
+                st0.append(s0)
+                st1.append(s1)
+                sample.append(i == 0)
         iseg1.append(len(st0))
     st0a, st1a = np.array(st0, np.float64), np.array(st1, np.float64)
     return TimeGrid(it0, it1, np.array(iseg0, np.int64), np.array(iseg1, np.int64), st0a, st1a,
-                    rk4_steps(rk4_substeps, st1a - st0a, dt))
+                    rk4_steps(rk4_substeps, st1a - st0a, dt), np.array(sample, bool), imu_dt)

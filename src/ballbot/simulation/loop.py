@@ -24,8 +24,56 @@ Real-robot effects (all optional; without them the run is exactly the ideal one)
   becomes a voltage through the motor law at the measured wheel speed, clipped to the voltage
   limit and held; the wheel torque then follows the motor's electrical dynamics and current
   limit with the actual wheel speed (:mod:`ballbot.actuators`), integrated with the plant.
+* ``imu`` with ``estimator`` (raw sensors, :mod:`ballbot.imu`, and an estimator,
+  :mod:`ballbot.estimators`; instead of ``sensors``): the IMU and the encoders are sampled
+  ``m = dt / imu.sample_time`` times per controller period, the estimator steps at each sample,
+  and the controller receives the latest estimate (order below).
 * ``seed``: the noise generator (a seed or a ``numpy.random.Generator``); the same seed gives
   the same run.
+
+Raw sensors and estimator: the order of operations and random draws
+--------------------------------------------------------------------
+With ``imu`` and ``estimator`` the ODE is augmented by the wheel angles (as with ``sensors``);
+the run's generator ``rng`` is made once from ``seed`` and only the IMU draws from it. The IMU
+samples at ``tau_{k,j} = t_k + j * (dt / m)`` (``t_k = k * dt``, ``j = 0 .. m - 1``; a sample
+inside the last, shorter, interval only if it lies before ``t_final``,
+:func:`ballbot.simulation.grid.imu_cuts`), and the plant's integration is cut at each sample
+(:func:`ballbot.simulation.grid.time_grid` with ``imu_samples = m``; with ``m = 1`` the grid is
+the one without raw sensors). Before the run: the sensors' biases are set to their constant
+values and the estimator is reset (:meth:`ballbot.simulation.rawpath.RawPath.reset`); the
+held torque demand is zero.
+
+At each IMU sample ``tau`` (in time order), :meth:`_Hardware.imu_sample`:
+
+1. ``x_dot`` = the right-hand side of the segment that ends at ``tau`` evaluated at
+   ``(tau, z(tau))``: the torques held over that segment (the held demand, or with motor
+   drivers the wheel torque at the held voltage and the actuator state) and the disturbances
+   active on it (a pulse with ``start < tau <= end``); at ``t = 0`` zero torque (zero voltage)
+   and no disturbance. The accelerometer therefore reads the accelerations just *before* the
+   sample, before a new command acts;
+2. the reading (:meth:`ballbot.imu.RawSensors.sample`): if the IMU is stochastic, exactly one
+   call ``rng.standard_normal(12)`` (gyro white noise x, y, z; accelerometer white noise
+   x, y, z; gyro bias walk x, y, z; accelerometer bias walk x, y, z), none otherwise; gyro and
+   accelerometer from ``x``, ``x_dot`` and the biases before this sample's walk, the encoders
+   the wheel angles ``z[n_x : n_x + n]`` quantised; then the biases walk;
+3. the estimator's step (:meth:`ballbot.estimators.LawEstimator.step`) on the reading, with
+   the held torque demand over the last IMU period as its reference port (``tau_1 .. tau_n``,
+   after the torque limit and the computation delay; zero before the first command).
+
+At a controller sample ``t_k`` (``j = 0``): the IMU sample above, then the reference sampled,
+the controller stepped on the latest estimate (what it receives, ``<state>_meas``), the
+command clipped, delayed and applied (motor drivers: the voltage from the wheel speeds the
+encoders give), and the row recorded. At ``j = 1 .. m - 1`` the IMU sample happens between
+two integrated segments, with the torque of the period held. Nothing else draws from ``rng``
+(the motor drivers are deterministic), so a compiled loop can draw every IMU sample's 12
+numbers beforehand, ``rng.standard_normal((K, 12))`` row by row.
+
+Each row then also holds the latest raw reading (``gyro_x .. acc_z``, ``enc_1 ..``; at ``t_k``
+the one just taken), the estimate's error per state, estimate minus truth
+(``<state>_est_err``; at the last row the truth of ``t_end`` against the last estimate) and the
+estimator's signals prefixed ``est_`` (bias, covariance diagonal, innovations: the law's);
+every IMU sample (reading, torque held from it on, voltages, truth) is in
+:attr:`SimResult.imu_samples`, the columns of a run log (:mod:`ballbot.logs`).
 
 The result then also holds, as signals, what the controller received (``<state>_meas``), the
 wheel angles and speeds (``wheel_angle_i``, ``wheel_speed_i``, and with sensors the encoder
@@ -76,11 +124,14 @@ from scipy.optimize import brentq
 from ballbot.actuators import ActuatorModel
 from ballbot.controllers.base import Controller, ReferenceSample
 from ballbot.errors import BallbotInputError
+from ballbot.estimators.definition import EstimatorSpec, LawEstimator
+from ballbot.imu import ImuModel
 from ballbot.models.base import Plant
 from ballbot.models.states import IX, STATE
 from ballbot.sensors import SensorModel, SensorSuite, make_rng, wheel_speed_function
 from ballbot.simulation.disturbances import Disturbance, breakpoints, describe
 from ballbot.simulation.grid import time_grid
+from ballbot.simulation.rawpath import RawPath, build_raw_path
 from ballbot.simulation.references import Hold, Reference
 from ballbot.simulation.result import (
     COMMAND_SUFFIX,
@@ -132,6 +183,8 @@ def simulate(
     actuators: ActuatorModel | None = None,
     delay_steps: int = 0,
     seed: int | np.random.Generator | None = None,
+    imu: ImuModel | None = None,
+    estimator: EstimatorSpec | LawEstimator | None = None,
 ) -> SimResult:
     """Simulate a plant under a sampled controller with zero-order hold.
 
@@ -175,6 +228,12 @@ def simulate(
         Computation delay: samples between computing a command and applying it, >= 0.
     seed : int or numpy.random.Generator, optional
         Seed of the sensor noise (``None``: fresh entropy, not reproducible).
+    imu : ImuModel, optional
+        Raw sensors (:mod:`ballbot.imu`), sampled ``controller.dt / imu.sample_time`` times per
+        controller period; given with ``estimator`` and not with ``sensors``.
+    estimator : EstimatorSpec or LawEstimator, optional
+        What turns the raw readings into the state the controller receives
+        (:mod:`ballbot.estimators`; a spec is built for the plant's robot, the IMU and ``x0``).
 
     Returns
     -------
@@ -219,9 +278,20 @@ def simulate(
         raise BallbotInputError(f"sensors must be a SensorModel or None, got {sensors!r}")
     if actuators is not None and not isinstance(actuators, ActuatorModel):
         raise BallbotInputError(f"actuators must be an ActuatorModel or None, got {actuators!r}")
+    if (imu is None) != (estimator is None):
+        raise BallbotInputError("imu (the raw sensors) and estimator (what turns them into the "
+                                "state) are given together")
+    if imu is not None and sensors is not None:
+        raise BallbotInputError("give either sensors (filtered angles and odometry) or imu with "
+                                "estimator (raw sensors), not both")
     hw = None
-    if sensors is not None or actuators is not None or delay_steps > 0:
-        hw = _Hardware(plant, dt, sensors, actuators, int(delay_steps), make_rng(seed))
+    raw = None
+    if (sensors is not None or actuators is not None or delay_steps > 0
+            or imu is not None):
+        rng = make_rng(seed)
+        if imu is not None:
+            raw = build_raw_path(plant, dt, imu, estimator, x, rng)
+        hw = _Hardware(plant, dt, sensors, actuators, int(delay_steps), rng, raw)
         x = hw.initial_state(x)
     cos_fall = _cos_fall(fall_tilt)
     reference = Hold() if reference is None else reference
@@ -229,7 +299,8 @@ def simulate(
     # the control intervals and their segments: ballbot.simulation.grid, shared with the
     # compiled loop
     grid = time_grid(dt, t_final, breakpoints(disturbances),
-                     rk4_substeps if method == "rk4" else 1)
+                     rk4_substeps if method == "rk4" else 1,
+                     1 if raw is None else raw.samples_per_period)
 
     i_phi, i_theta = IX["phi"], IX["theta"]
 
@@ -244,10 +315,13 @@ def simulate(
     u_cmd = np.zeros(n_u)
     stop: _Stop | None = None
     h_hint: float | None = None
+    rhs: Callable[[float, np.ndarray], np.ndarray] | None = None  # the last segment's
 
     if fallen_margin(x) < 0.0:
         # Already beyond the limit: record the first sample and stop.
         ref = reference.sample(0.0)
+        if raw is not None:
+            hw.imu_sample(0.0, x, None)
         meas = x.copy() if hw is None else hw.measure(0.0, x)
         u_cmd = np.asarray(controller.step(0.0, meas, ref), dtype=float)
         u = _saturate(u_cmd, limit) if np.all(np.isfinite(u_cmd)) else np.zeros(n_u)
@@ -260,6 +334,8 @@ def simulate(
     for k in range(n_intervals):
         t_k = float(grid.it0[k])
         ref = reference.sample(t_k)
+        if raw is not None:  # the IMU samples before the new command acts
+            hw.imu_sample(t_k, x, rhs)
         meas = x.copy() if hw is None else hw.measure(t_k, x)
         u_new = np.asarray(controller.step(t_k, meas, ref), dtype=float)
         if u_new.shape != (n_u,):
@@ -279,9 +355,13 @@ def simulate(
         u = _saturate(u_cmd, limit)
         if hw is not None:
             u = hw.apply(u, u_cmd, x)
+            hw.hold_imu()
         rec.append(t_k, x[:n_x], u, u_cmd, ref, controller.signals())
 
-        for s0, s1, n_sub in grid.segments(k):
+        for s0, s1, n_sub, sample in grid.sampled_segments(k):
+            if sample and raw is not None and s0 != t_k:  # an IMU sample inside the period
+                hw.imu_sample(s0, x, rhs)
+                hw.hold_imu()
             mid = 0.5 * (s0 + s1)
             active = tuple(d for d in disturbances if d.active(mid))
             rhs = _make_rhs(plant, u, active) if hw is None else hw.rhs(active)
@@ -334,6 +414,7 @@ def simulate(
     if hw is not None:
         settings.update(
             sensors=None if sensors is None else sensors.describe(),
+            **({} if raw is None else raw.describe()),
             actuators=None if actuators is None else actuators.describe(),
             delay_steps=int(delay_steps),
             seed=(None if seed is None else int(seed) if isinstance(seed, numbers.Integral)
@@ -360,6 +441,7 @@ def simulate(
         state_units=tuple(s.unit for s in plant.state),
         settings=settings,
         disturbances=tuple(describe(d) for d in disturbances),
+        imu_samples={} if raw is None else raw.samples(n_x),
     )
 
 
@@ -374,7 +456,7 @@ class _Hardware:
 
     def __init__(self, plant: Plant, dt: float, sensors: SensorModel | None,
                  actuators: ActuatorModel | None, delay_steps: int,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, raw: RawPath | None = None) -> None:
         self.plant = plant
         self.n_x = len(plant.state)
         self.n_u = n_u = len(plant.inputs)
@@ -394,6 +476,7 @@ class _Hardware:
         self._meas: np.ndarray | None = None
         self.rows: dict[str, list[float]] = {}
         self.units: dict[str, str] = {}
+        self.raw = raw
 
     def initial_state(self, x0: np.ndarray) -> np.ndarray:
         """z at t = 0 from the plant state; resets the sensors."""
@@ -402,12 +485,36 @@ class _Hardware:
             parts.append(self.act.initial_state(self.wheel_speeds(x0)))
         if self.suite is not None:
             self.suite.reset(x0)
+        if self.raw is not None:
+            self.raw.reset()
         return np.concatenate(parts)
+
+    def imu_sample(self, t: float, z: np.ndarray,
+                   rhs: Callable[[float, np.ndarray], np.ndarray] | None) -> None:
+        """One sample of the raw sensors and the estimator at ``t`` (module docstring).
+
+        ``rhs`` is the right-hand side of the segment that ends at ``t`` (None at the start:
+        the torques held so far, zero, and no disturbance), so the accelerometer reads the
+        accelerations just before ``t``.
+        """
+        assert self.raw is not None
+        f = self.rhs(()) if rhs is None else rhs
+        x = z[:self.n_x]
+        x_dot = np.asarray(f(t, z), dtype=float)[:self.n_x]
+        self.raw.sample(t, x, x_dot, z[self.i_w], self.held)
+
+    def hold_imu(self) -> None:
+        """Note the torque demand (and voltages) held from the latest IMU sample on."""
+        if self.raw is not None:
+            self.raw.hold(self.held, None if self.act is None else self.voltage)
 
     def measure(self, t: float, z: np.ndarray) -> np.ndarray:
         """What the controller receives at ``t``."""
         x = z[:self.n_x]
-        if self.suite is None:
+        if self.raw is not None:
+            assert self.raw.estimate is not None  # imu_sample comes first
+            self._meas = self.raw.estimate.copy()
+        elif self.suite is None:
             self._meas = x.copy()
         else:
             self._meas = self.suite.measure(t, x, z[self.i_w], self.wheel_speeds(x))
@@ -490,6 +597,9 @@ class _Hardware:
             for i in range(self.n_u):
                 self._put(f"wheel_speed_meas_{i + 1}", "rad/s", est[i])
                 self._put(f"encoder_angle_{i + 1}", "rad", enc[i])
+        if self.raw is not None:
+            for name, unit, value in self.raw.row_signals(x):
+                self._put(name, unit, value)
         if self.act is not None:
             current = self.act.evaluate(self.voltage, speeds, z[self.i_a])[1]
             for i in range(self.n_u):

@@ -82,6 +82,12 @@ class SimResult:
         Simulation settings (sample period, integrator, tolerances, limits) for reports.
     disturbances : tuple of dict
         Descriptions of the disturbances applied.
+    imu_samples : dict of str to ndarray, shape (K,)
+        A run with raw sensors (``imu`` + ``estimator``): every IMU sample, which may be more
+        often than the rows: ``t`` [s], the raw reading (:func:`ballbot.imu.raw_reading_names`),
+        ``tau_i`` (the torque demand held from the sample on) [N m], ``v_i`` (voltages, with
+        motor drivers) [V] and the true state (state names) just before the sample; the
+        columns of a run log (``docs/log-file.md``). Empty for other runs.
     """
 
     time: np.ndarray
@@ -104,6 +110,7 @@ class SimResult:
     state_units: tuple[str, ...] = STATE_UNITS
     settings: dict[str, Any] = field(default_factory=dict)
     disturbances: tuple[dict[str, Any], ...] = ()
+    imu_samples: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         time = _readonly(self.time)
@@ -130,6 +137,11 @@ class SimResult:
             if arr.shape != (n,):
                 raise ValueError(f"signal '{key}' must have shape ({n},), got {arr.shape}")
             signals[key] = arr
+        samples = {key: _readonly(v) for key, v in self.imu_samples.items()}
+        if len({a.shape for a in samples.values()}) > 1 or any(
+                a.ndim != 1 for a in samples.values()):
+            raise ValueError("imu_samples must be 1-D arrays of one length")
+        object.__setattr__(self, "imu_samples", samples)
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
         if len(self.input_units) != n_u or len(self.state_units) != len(self.state_names):
