@@ -37,6 +37,18 @@ Runs with a sensor or actuator model (:func:`ballbot.simulation.simulate` with `
 The metrics that need them return ``nan`` without them, and :func:`summary_metrics` adds their
 keys only when the data exist. Papers plot what their robot measured (IMU angles, encoder
 odometry), so the ``*_measured`` metrics are the ones to set beside experimental figures.
+
+Estimation errors
+-----------------
+Runs with raw sensors and an estimator (``imu`` + ``estimator``) record the estimate's error per
+state, ``<state>_est_err`` = estimate minus truth. The estimation metrics take every row but the
+last (which sets the truth at ``t_end`` against the last sample's estimate) and combine the
+planes: the **tilt error** ``hypot(phi_err, theta_err)``, the **rate error**
+``|(phi_dot, theta_dot, psi_dot)_err|``, the **velocity error** ``hypot(x_dot_err, y_dot_err)``
+and the **position error** ``hypot(x_err, y_err)``, each as RMS and peak. The **convergence
+time** (:func:`estimator_convergence_time`) is the first row time after which the tilt error
+stays at or below :data:`CONVERGED_TILT` (0.1 deg) to the end: 0 if it always does, ``nan`` if
+the last row's is above it.
 """
 
 from __future__ import annotations
@@ -756,6 +768,81 @@ def final_position_error_measured(result: SimResult) -> float:
     return float(np.linalg.norm(p[-1] - result.reference_position()[-1]))
 
 
+# --------------------------------------------------------------------------- estimation
+CONVERGED_TILT = math.radians(0.1)
+"""Tilt error [rad] at or below which :func:`estimator_convergence_time` counts the estimate as
+converged (0.1 deg, the bound docs/estimation.md measures convergence against)."""
+
+ESTIMATE_GROUPS: dict[str, tuple[str, ...]] = {
+    "tilt": ("phi", "theta"),
+    "rate": ("phi_dot", "theta_dot", "psi_dot"),
+    "velocity": ("x_dot", "y_dot"),
+    "position": ("x", "y"),
+}
+"""The estimation errors of :func:`estimation_error`: the states each combines."""
+
+_ESTIMATE_UNITS = {"tilt": ("deg", math.degrees(1.0), "deg"),
+                   "rate": ("deg/s", math.degrees(1.0), "deg_s"),
+                   "velocity": ("m/s", 1.0, "m_s"), "position": ("m", 1.0, "m")}
+
+
+def estimation_error(result: SimResult, group: str) -> np.ndarray | None:
+    """Norm of the estimate's error over a group of states per row (module docstring), SI.
+
+    Parameters
+    ----------
+    result : SimResult
+    group : {"tilt", "rate", "velocity", "position"}
+        See :data:`ESTIMATE_GROUPS`.
+
+    Returns
+    -------
+    ndarray, shape (N - 1,) (all rows for N = 1), or None without an estimator.
+    """
+    keys = [f"{n}_est_err" for n in ESTIMATE_GROUPS[group]]
+    if not all(k in result.signals for k in keys):
+        return None
+    rows = slice(0, -1) if len(result.time) > 1 else slice(None)
+    e = np.column_stack([result.signals[k][rows] for k in keys])
+    return np.sqrt(np.sum(e * e, axis=1))
+
+
+def estimator_convergence_time(result: SimResult, threshold: float = CONVERGED_TILT) -> float:
+    """First row time after which the tilt estimate's error stays <= ``threshold`` [s].
+
+    Measured from the first row; 0 if it always does; ``nan`` without an estimator or if the
+    last counted row is above it.
+    """
+    e = estimation_error(result, "tilt")
+    if e is None or e.size == 0 or e[-1] > threshold:
+        return math.nan
+    above = np.flatnonzero(e > threshold)
+    return 0.0 if above.size == 0 else float(result.time[above[-1] + 1] - result.time[0])
+
+
+def estimation_metrics(result: SimResult) -> dict[str, tuple[float, str]]:
+    """RMS and peak estimation errors and the convergence time, or {} without an estimator.
+
+    Keys: ``rms_tilt_estimate_error_deg``, ``peak_tilt_estimate_error_deg``,
+    ``rms_rate_estimate_error_deg_s``, ``peak_rate_estimate_error_deg_s``,
+    ``rms_velocity_estimate_error_m_s``, ``peak_velocity_estimate_error_m_s``,
+    ``rms_position_estimate_error_m``, ``peak_position_estimate_error_m``,
+    ``estimator_convergence_time_s`` (module docstring).
+    """
+    if estimation_error(result, "tilt") is None:
+        return {}
+    out: dict[str, tuple[float, str]] = {}
+    for group, (unit, scale, suffix) in _ESTIMATE_UNITS.items():
+        e = estimation_error(result, group)
+        assert e is not None
+        rms = float(np.sqrt(np.mean(e * e))) if e.size else math.nan
+        peak = float(np.max(e)) if e.size else math.nan
+        out[f"rms_{group}_estimate_error_{suffix}"] = (scale * rms, unit)
+        out[f"peak_{group}_estimate_error_{suffix}"] = (scale * peak, unit)
+    out["estimator_convergence_time_s"] = (estimator_convergence_time(result), "s")
+    return out
+
+
 # --------------------------------------------------------------------------- summary
 def peak_abs_state(result: SimResult, name: str, *, start: float = 0.0) -> float:
     """Largest |state| from ``start`` on, in the state's SI unit."""
@@ -837,7 +924,12 @@ def summary_metrics(
     ``mpc_solve_time_median_ms``, ``mpc_solve_time_p99_ms``, ``mpc_solve_time_max_ms``,
     ``mpc_step_time_median_ms``, ``mpc_step_time_p99_ms``, ``mpc_step_time_max_ms``,
     ``mpc_iterations_max``, ``mpc_fallback_samples``, ``mpc_slack_max``,
-    ``mpc_active_constraints_max``.
+    ``mpc_active_constraints_max``. With raw sensors and an estimator
+    (:func:`estimation_metrics`): ``rms_tilt_estimate_error_deg``,
+    ``peak_tilt_estimate_error_deg``, ``rms_rate_estimate_error_deg_s``,
+    ``peak_rate_estimate_error_deg_s``, ``rms_velocity_estimate_error_m_s``,
+    ``peak_velocity_estimate_error_m_s``, ``rms_position_estimate_error_m``,
+    ``peak_position_estimate_error_m``, ``estimator_convergence_time_s``.
     """
     out = {
         "peak_tilt_deg": (math.degrees(peak_tilt(result)), "deg"),
@@ -870,6 +962,7 @@ def summary_metrics(
         }
     out |= _extra_metrics(result, robot, mu)
     out |= solver_metrics(result)
+    out |= estimation_metrics(result)
     return out
 
 

@@ -10,8 +10,8 @@ simulation, and with two processes (where there are cores for them, :func:`defau
 the plots are drawn two at a time. They are the same as drawn in the caller's process.
 
 Only a folder name and a share (``k n``: plots ``k, k + n, ...`` of
-:data:`ballbot.plotting.PLOT_NAMES`) cross the pipe; the processes read only files this package
-wrote, and print the paths they wrote as JSON.
+:func:`ballbot.plotting.result_plot_names`) cross the pipe; the processes read only files this
+package wrote, and print the paths they wrote as JSON.
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ def _warm_up() -> None:
 
 def _main() -> int:
     from ballbot.exports import read_result_dir
-    from ballbot.plotting import PLOT_NAMES, plot_result
+    from ballbot.plotting import plot_result, result_plot_names
 
     _warm_up()
     folder = sys.stdin.readline().strip()
@@ -147,7 +147,8 @@ def _main() -> int:
         return 0
     k, n = (int(v) for v in sys.stdin.readline().split())
     result, summary = read_result_dir(folder)
-    paths = plot_result(result, folder, PLOT_NAMES[k::n], scenario=summary.get("scenario"))
+    names = result_plot_names(result)[k::n]
+    paths = plot_result(result, folder, names, scenario=summary.get("scenario"))
     print(json.dumps({name: str(path) for name, path in paths.items()}))
     return 0
 

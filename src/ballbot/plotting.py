@@ -252,12 +252,56 @@ def yaw_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
     return fig
 
 
+_ESTIMATE_PANELS = (("tilt", ("phi", "theta"), _ANGLE_SPAN_DEG),
+                    ("rates", ("phi_dot", "theta_dot", "psi_dot"), _ANGLE_SPAN_DEG),
+                    ("ball velocity", ("x_dot", "y_dot"), _POSITION_SPAN_M),
+                    ("ball position", ("x", "y"), _POSITION_SPAN_M))
+
+
+def has_estimate(result: SimResult) -> bool:
+    """Whether a run had an estimator (raw sensors): its ``<state>_est_err`` signals exist."""
+    return "phi_est_err" in result.signals
+
+
+def estimate_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
+    """The estimator's estimate (dashed, ``<state>_meas``) against the truth (solid): tilt,
+    rates, ball velocity and position against time, angles in degrees."""
+    if not has_estimate(result):
+        raise ValueError("the run has no estimator (no <state>_est_err signals): no estimate "
+                         "plot")
+    fig, axes = _new_figure(len(_ESTIMATE_PANELS))
+    t = result.time
+    for ax, (what, names, span) in zip(axes, _ESTIMATE_PANELS, strict=True):
+        unit = ""
+        for name in names:
+            truth, unit = _display(result.state(name), result.unit(name))
+            est, _ = _display(result.signals[f"{name}_meas"], result.unit(name))
+            (line,) = ax.plot(t, truth, label=f"{name} [{unit}]")
+            ax.plot(t, est, linestyle="--", color=line.get_color(),
+                    label=f"{name} estimate [{unit}]")
+        _finish_time_plot(ax, result, span, f"{what} [{unit}]", xlabel=ax is axes[-1])
+    axes[0].set_title(_title(result, scenario) + "\nestimate (dashed) against truth",
+                      fontsize=9)
+    return fig
+
+
 FIGURES = {"tilt": tilt_figure, "position": position_figure, "path": path_figure,
            "torques": torques_figure, "yaw": yaw_figure}
 """The figure of each plot of :func:`plot_result`, by name."""
 
 PLOT_NAMES: tuple[str, ...] = tuple(FIGURES)
-"""The plots of :func:`plot_result`, each written as ``<name>.png``."""
+"""The plots of every run, each written as ``<name>.png``."""
+
+ESTIMATE_PLOT = "estimate"
+"""The plot added for a run with an estimator (:func:`estimate_figure`)."""
+
+FIGURES[ESTIMATE_PLOT] = estimate_figure
+
+
+def result_plot_names(result: SimResult) -> tuple[str, ...]:
+    """The plots :func:`plot_result` writes by default: :data:`PLOT_NAMES`, and
+    :data:`ESTIMATE_PLOT` for a run with an estimator."""
+    return PLOT_NAMES + ((ESTIMATE_PLOT,) if has_estimate(result) else ())
 
 
 def plot_tilt(result: SimResult, path: str | Path, *, scenario: str | None = None) -> Path:
@@ -286,23 +330,26 @@ def plot_yaw(result: SimResult, path: str | Path, *, scenario: str | None = None
 
 
 def result_figure(name: str, result: SimResult, *, scenario: str | None = None) -> Figure:
-    """The figure of one of :data:`PLOT_NAMES` (what :func:`plot_result` saves as PNG)."""
+    """The figure of one of :data:`PLOT_NAMES` or :data:`ESTIMATE_PLOT` (what
+    :func:`plot_result` saves as PNG)."""
     if name not in FIGURES:
-        raise ValueError(f"unknown plots {[name]} (plots: {', '.join(PLOT_NAMES)})")
+        raise ValueError(f"unknown plots {[name]} (plots: {', '.join(FIGURES)})")
     return FIGURES[name](result, scenario=scenario)
 
 
 def plot_result(result: SimResult, out_dir: str | Path,
-                names: Sequence[str] = PLOT_NAMES, *,
+                names: Sequence[str] | None = None, *,
                 scenario: str | None = None) -> dict[str, Path]:
-    """Write ``tilt.png``, ``position.png``, ``path.png``, ``torques.png`` and ``yaw.png``.
+    """Write ``tilt.png``, ``position.png``, ``path.png``, ``torques.png`` and ``yaw.png``, and
+    for a run with an estimator ``estimate.png``.
 
     Parameters
     ----------
     result : SimResult
     out_dir : str or Path
-    names : sequence of str
-        Which of :data:`PLOT_NAMES` to write (default: all).
+    names : sequence of str, optional
+        Which of :data:`PLOT_NAMES` (and :data:`ESTIMATE_PLOT`) to write (default:
+        :func:`result_plot_names`).
     scenario : str, optional
         The scenario's name, at the head of every title.
 
@@ -311,9 +358,10 @@ def plot_result(result: SimResult, out_dir: str | Path,
     dict of str to Path
         ``{"tilt": ..., "position": ..., ...}``, the ones written.
     """
+    names = result_plot_names(result) if names is None else names
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
-        raise ValueError(f"unknown plots {unknown} (plots: {', '.join(PLOT_NAMES)})")
+        raise ValueError(f"unknown plots {unknown} (plots: {', '.join(FIGURES)})")
     out = Path(out_dir)
     return {name: _save(FIGURES[name](result, scenario=scenario), out / f"{name}.png")
             for name in names}
