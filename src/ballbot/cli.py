@@ -232,14 +232,48 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             check_run_cost(scenario)
         result, choice = simulate_scenario(scenario, backend=args.backend, notify=_say,
                                            controller_c=args.controller_c)
+        run_log = None
+        if args.log:  # made before anything is written: a run it cannot log writes nothing
+            from ballbot.logs import log_format, log_from_result
+
+            log_format(args.log)
+            if not result.imu_samples:
+                _say("note: the run has no raw sensors in the loop (no imu: + estimator:): "
+                     "the log's readings are computed along its rows with the robot file's "
+                     "IMU, noise seed 0, one per controller sample")
+            run_log = log_from_result(result, scenario.robot,
+                                      disturbances=scenario.disturbances)
         summary, _ = run_and_write(scenario, Path(args.out), plots=plots, result=result,
                                    extra_summary={"backend": choice.name,
                                                   "backend_note": choice.note,
                                                   "changes": changes})
+        if run_log is not None:
+            from ballbot.logs import write_log
+
+            write_log(run_log, args.log)
     for warning in summary.get("warnings", []):
         print(f"ballbot: warning: {warning}", file=sys.stderr)
     _emit(args, summary)
     return 0 if summary["status"] == "ok" else 1
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Run a scenario's estimator and controller on a logged run and compare the commands."""
+    from ballbot.logs import read_log
+    from ballbot.overrides import load_scenario_with
+    from ballbot.replay import replay_log, write_replay
+
+    log = read_log(args.log)  # a bad log: one line, exit 2, nothing written
+    scenario, _ = load_scenario_with(args.scenario, sets=args.set)
+    rep = replay_log(log, scenario)
+    summary = write_replay(rep, log, scenario, Path(args.out), plots=not args.no_plots,
+                           tolerance=args.tolerance)
+    if args.format == "json":
+        _print_json(summary)
+    else:
+        print(summary["verdict"])
+        print(f"results written to {args.out}")
+    return 0 if summary["reproduced"] else 1
 
 
 def cmd_export_c(args: argparse.Namespace) -> None:
@@ -605,6 +639,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="run even if the run is predicted beyond the size limit (5e5 controller "
                         "samples or 2e6 integrator steps, docs/scenario-file.md)")
+    p.add_argument("--log", default=None, metavar="FILE",
+                   help="also write the run as a log (docs/log-file.md; .csv, .parquet or .mat): "
+                        "with imu: + estimator: every IMU sample the loop took, else readings "
+                        "computed along the rows; 'ballbot replay' reads it")
+    p = add("replay", cmd_replay, "run a scenario's estimator and controller offline on a "
+            "logged run (raw readings, torques) and compare its commands with the logged ones "
+            "(exit 0: reproduced within --tolerance, 1: they differ)")
+    p.add_argument("log", help="the log: .csv, .parquet or .mat (docs/log-file.md)")
+    p.add_argument("--scenario", required=True,
+                   help="built-in scenario name or scenario file with imu: and estimator: (its "
+                        "estimator, controller, reference, torque limit and delay are replayed)")
+    p.add_argument("--out", required=True, help="output directory: timeseries.csv, "
+                   "summary.json, replay.json, commands.png")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change one field of the scenario, e.g. controller.params.KEY=VALUE, "
+                        "estimator.accel_noise=1 (repeatable)")
+    p.add_argument("--tolerance", type=_positive_float, default=1e-9, metavar="N_M",
+                   help="largest torque difference in N m that counts as reproduced "
+                        "(default 1e-9)")
+    p.add_argument("--no-plots", action="store_true", help="skip commands.png")
     p = add("export-c", cmd_export_c, "write a controller as a self-contained C99 library "
             "(header, source, README): for a scenario, or for --robot and --controller",
             fmt=False)

@@ -698,6 +698,33 @@ def read_log(path: str | Path) -> RunLog:
 
 
 # --------------------------------------------------------------------------- simulated logs
+def _log_of_samples(result: Any, source: str | None, truth: bool) -> RunLog:
+    """The log of a run whose loop sampled raw sensors (:attr:`SimResult.imu_samples`)."""
+    s = result.imu_samples
+    n = len(result.input_names)
+    settings = result.settings
+    imu = settings.get("imu") or {}
+    dt = float(settings["dt_s"])
+    seed = settings.get("seed")
+    meta = LogMeta(
+        robot=result.robot_name, model=result.plant_name,
+        sample_time=imu.get("sample_time_s"), control_sample_time=dt,
+        source=source or (f"simulated with raw sensors in the loop: {result.controller_name} on "
+                          f"{result.robot_name} ({result.plant_name} model), "
+                          f"{settings.get('estimator', {}).get('kind', '')} estimator, "
+                          f"{result.status} at {result.t_end:g} s, seed {seed}"),
+        details={"imu": imu, "estimator": settings.get("estimator"), "seed": seed,
+                 "status": result.status, "controller": result.controller_name,
+                 "reference": result.reference_name,
+                 "disturbances": [dict(d) for d in result.disturbances]},
+    )
+    volts = (np.column_stack([s[v] for v in voltage_names(n)]) if "v_1" in s else None)
+    return RunLog(time=s["t"], readings=np.column_stack([s[k] for k in raw_reading_names(n)]),
+                  torques=np.column_stack([s[k] for k in torque_names(n)]), voltages=volts,
+                  truth=np.column_stack([s[k] for k in STATE_NAMES]) if truth else None,
+                  meta=meta, name=f"log of {result.robot_name}")
+
+
 def _disturbance_force(plant: Any, disturbances: Sequence[Any], t: float, x: np.ndarray,
                        left: bool) -> np.ndarray | None:
     """Sum of the generalised forces acting just before (``left``) or just after ``t``."""
@@ -760,11 +787,14 @@ def log_from_result(result: Any, robot: Any, *, imu: Any = None, seed: Any = 0,
                     truth: bool = True) -> RunLog:
     """The log of a simulated run: raw readings at its rows, its torques and its true states.
 
-    ``ballbot simulate --log`` writes this same log of a run: where the run's result already
-    holds the raw readings (signals named as :func:`ballbot.imu.raw_reading_names`, recorded by
-    a loop that ran the raw sensors), they are taken as they are; else they are computed here
-    along the recorded states, one IMU sample per row, exactly as :class:`ballbot.imu.RawSensors`
-    samples in a run:
+    ``ballbot simulate --log`` writes this same log of a run. A run with raw sensors in the
+    loop (``imu`` + ``estimator``) logs what the loop sampled, one row per IMU sample
+    (:attr:`~ballbot.simulation.SimResult.imu_samples`: the readings the estimator read, the
+    torque demand held from each sample on, the voltages, the truth just before the sample;
+    ``imu`` and ``seed`` are then not used). Otherwise, where the run's result holds the raw
+    readings as signals (:func:`ballbot.imu.raw_reading_names`), they are taken as they are;
+    else they are computed here along the recorded states, one IMU sample per row, exactly as
+    :class:`ballbot.imu.RawSensors` samples in a run:
 
     * the reading of row k sees the state ``x_k`` and its derivative under the torques held
       *before* ``t_k`` (row k-1's; none before the first row): the IMU samples before the
@@ -804,6 +834,8 @@ def log_from_result(result: Any, robot: Any, *, imu: Any = None, seed: Any = 0,
 
     robot = load_robot(robot)
     where = f"run of {result.robot_name}"
+    if result.imu_samples:
+        return _log_of_samples(result, source, truth)
     if robot.name != result.robot_name:
         raise BallbotInputError(f"{where}: the robot given is '{robot.name}': give the run's "
                                 "robot (its model computes the readings)")

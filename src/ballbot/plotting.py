@@ -329,6 +329,33 @@ def plot_yaw(result: SimResult, path: str | Path, *, scenario: str | None = None
     return _save(yaw_figure(result, scenario=scenario), path)
 
 
+def replay_commands_figure(result: SimResult, *, scenario: str | None = None) -> Figure:
+    """A replay's torques (dashed) against the logged ones (solid) per motor, and their
+    difference [N m] (``ballbot replay``: signals ``<input>_recorded``, ``<input>_difference``)."""
+    n = len(result.input_names)
+    fig, axes = _new_figure(n + 1)
+    t = result.time
+    for i, (ax, name) in enumerate(zip(axes, result.input_names, strict=False)):
+        rec = result.signals[f"{name}_recorded"]
+        ax.step(t, rec, where="post", label=f"{name} logged [N m]")
+        ax.step(t, result.inputs[:, i], where="post", linestyle="--", color="k", linewidth=0.8,
+                label=f"{name} replayed [N m]")
+        _finish_time_plot(ax, result, _TORQUE_SPAN_NM, f"{name} [N m]", xlabel=False)
+    for name in result.input_names:
+        axes[-1].step(t, result.signals[f"{name}_difference"], where="post",
+                      label=f"{name} replayed - logged")
+    _finish_time_plot(axes[-1], result, 1e-12, "difference [N m]")
+    axes[0].set_title(_title(result, scenario) + "\nreplayed (dashed) against logged torques",
+                      fontsize=9)
+    return fig
+
+
+def plot_replay_commands(result: SimResult, path: str | Path, *,
+                         scenario: str | None = None) -> Path:
+    """Write :func:`replay_commands_figure` as a PNG; returns the path written."""
+    return _save(replay_commands_figure(result, scenario=scenario), path)
+
+
 def result_figure(name: str, result: SimResult, *, scenario: str | None = None) -> Figure:
     """The figure of one of :data:`PLOT_NAMES` or :data:`ESTIMATE_PLOT` (what
     :func:`plot_result` saves as PNG)."""
