@@ -206,3 +206,23 @@ def test_residual_zero_action_is_the_compiled_loop():
         states.append(st.env.x[0].copy())
     np.testing.assert_allclose(np.array(states), res.states[0, :n_steps + 1], rtol=0,
                                atol=1e-12)
+
+
+def test_readme_environments_example_runs_as_written():
+    # The README's "Learning environments" block, verbatim: both ids make, reset and step.
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Learning environments\n", 1)[1].split("\n## ", 1)[0]
+    (code,) = re.findall(r"^```python\n(.*?)^```$", section, flags=re.S | re.M)
+    namespace: dict[str, object] = {"__name__": "__readme__"}
+    exec(compile(code, "README.md (Learning environments)", "exec"), namespace)  # noqa: S102
+    env, vec = namespace["env"], namespace["vec"]
+    obs, _ = env.reset(seed=1)
+    obs2, *_ = env.step(np.zeros(env.action_space.shape))
+    assert obs.shape == obs2.shape == env.observation_space.shape
+    vobs, _ = vec.reset(seed=1)
+    assert vobs.shape == (256, *env.observation_space.shape)
+    env.close()
+    vec.close()
