@@ -254,6 +254,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="add the learning environments' env-steps/s (benchmarks/envs.py)")
     ap.add_argument("--envs-only", action="store_true",
                     help="time only the learning environments")
+    ap.add_argument("--mpc", action="store_true",
+                    help="add the MPC controllers' solve time per sample against the sample "
+                         "period, per horizon (benchmarks/mpc.py; needs the mpc extra)")
+    ap.add_argument("--c-step", action="store_true",
+                    help="add the exported C controllers' step time (benchmarks/c_step.py; "
+                         "needs a C compiler)")
     args = ap.parse_args(argv)
     if args.scaling_only:
         return _scaling_only(args)
@@ -378,6 +384,10 @@ def main(argv: list[str] | None = None) -> int:
         report["scaling"] = _scaling(missing, args.repeats)
     if args.envs:
         report["environments"] = {"skipped": missing} if missing else _env_section()
+    if args.mpc:
+        report["mpc"] = _beside("mpc", lambda m: m.run([10, 25, 50, 75, 100], args.quick))
+    if args.c_step:
+        report["c_step"] = _beside("c_step", lambda m: m.rows(progress=progress))
     if args.json:
         print(json.dumps(report, indent=2, default=float))
     else:
@@ -436,6 +446,10 @@ def _print(report: dict[str, Any]) -> None:
     if "environments" in report:
         print("environments (env-steps/s):")
         print(_env_lines(report["environments"]))
+    for key in ("mpc", "c_step"):
+        section = report.get(key)
+        for row in [section] if isinstance(section, dict) else section or []:
+            print(f"{key}: {json.dumps(row, default=float)}")
     for key in ("single_rollout_vs_mujoco", "jit", "cli"):
         if report.get(key):
             print(f"{key}: {json.dumps(report[key])}")
@@ -450,6 +464,20 @@ def _env_section() -> dict[str, Any]:
 
     progress("timing the learning environments (single, vector 16/256/4096, MuJoCo env)")
     return env_throughput()
+
+
+def _beside(module: str, measure: Any) -> Any:
+    """``measure(module)`` for a benchmark script beside this one, or why it is skipped."""
+    import importlib
+
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    progress(f"benchmarks/{module}.py")
+    from ballbot.errors import BallbotInputError
+
+    try:
+        return measure(importlib.import_module(module))
+    except (ImportError, BallbotInputError) as exc:  # an extra or a compiler missing: go on
+        return {"skipped": f"{module}: {exc}"}
 
 
 def _env_lines(section: dict[str, Any]) -> str:

@@ -189,3 +189,42 @@ def test_position_box_in_world_axes_at_any_heading_violation_is_the_reported_sla
         assert 0.0 < excess <= half * np.max(r.signals["mpc_slack_max"]) + 2e-3
         peaks.append(np.max(r.state("x")))
     assert abs(peaks[0] - peaks[1]) < 5e-3 and max(peaks) < 0.25
+
+
+def test_mpc_runs_in_a_robustness_sweep_with_sensors_and_a_delay(tmp_path):
+    # Issue 12, "in sweeps and robustness studies, with sensors, delays": the push-recovery
+    # scenario with Pham's sensor model and a one-sample computation delay, +-20 % body mass,
+    # MPC beside LQR. Each row is the scenario's own run (the sweep's case k simulated alone).
+    import warnings
+
+    import yaml
+
+    from ballbot.scenarios import resolve_scenario_path
+    from ballbot.sweep import evaluate_runs, parse_sweep
+
+    base = yaml.safe_load(resolve_scenario_path("mpc-push-recovery").read_text())
+    base["sensors"] = {"seed": 4, "imu_angle_noise_deg": 0.05, "imu_rate_noise_deg_per_s": 0.2,
+                       "encoder_counts_per_rev": 4000, "wheel_speed": "difference"}
+    base["simulation"]["delay_steps"] = 1
+    path = tmp_path / "mpc-hw.yaml"
+    path.write_text(yaml.safe_dump(base))
+    spec = parse_sweep({"scenario": str(path), "runs": 2, "seed": 3, "duration": 3.0,
+                        "controllers": ["mpc", "lqr"],
+                        "vary": {"robot.body.mass": {"percent": 20}},
+                        "metrics": ["peak_pitch_after_disturbance_deg", "max_motor_torque_Nm"]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        rows = list(evaluate_runs(spec, range(spec.n_runs)))
+    assert [r["controller"] for r in rows] == ["mpc", "lqr", "mpc", "lqr"]
+    assert all(r["status"] == "ok" for r in rows)
+    assert all(r["max_motor_torque_Nm"] <= 4.0 + 1e-9 for r in rows)
+    assert rows[0]["robot.body.mass"] == rows[1]["robot.body.mass"] != rows[2]["robot.body.mass"]
+    key = "peak_pitch_after_disturbance_deg"
+    assert rows[0][key] != rows[1][key]  # two controllers, not one run twice
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        # the sweep's default design is the nominal robot's (the controller does not know
+        # the sampled mass)
+        alone = bb.run_scenario(spec.case(2).scenario, design_robot=spec.base.robot)
+    assert alone.status == "ok"
+    assert bb.summary_metrics(alone)[key][0] == rows[2][key]
