@@ -56,7 +56,7 @@ from ballbot.errors import BallbotInputError
 from ballbot.models.newton_euler import cross, euler_rate_bias, euler_rate_matrix, rotation
 from ballbot.models.states import N_X
 from ballbot.params import Imu, InertialSensor, RobotParams
-from ballbot.sensors import quantize_angle
+from ballbot.sensors import _EXACT_COUNTS
 
 GYRO_NAMES: tuple[str, ...] = ("gyro_x", "gyro_y", "gyro_z")
 ACCEL_NAMES: tuple[str, ...] = ("acc_x", "acc_y", "acc_z")
@@ -176,16 +176,6 @@ def specific_force(x: np.ndarray, x_dot: np.ndarray, position: np.ndarray,
     x_dot = _check_state(x_dot, "x_dot")
     rot, e = _frames(x)
     return rot.T @ (_point_acceleration(rot, e, x, x_dot, position) - gravity * _G_VEC_UNIT)
-
-
-def _ideal(x: np.ndarray, x_dot: np.ndarray, position: Any,
-           gravity: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Omega, f) of an ideal IMU, body axes (one evaluation of R and E)."""
-    x = _check_state(x)
-    x_dot = _check_state(x_dot, "x_dot")
-    rot, e = _frames(x)
-    force = rot.T @ (_point_acceleration(rot, e, x, x_dot, position) - gravity * _G_VEC_UNIT)
-    return rot.T @ (e @ x[7:10]), force
 
 
 @functools.lru_cache(maxsize=64)
@@ -330,13 +320,100 @@ def _sigma(s: InertialSensor, dt: float) -> float:
     return s.noise_density / math.sqrt(dt)
 
 
+# --------------------------------------------------------------------------- the reading law
+@functools.lru_cache(maxsize=16)
+def reading_definition(n_wheels: int) -> Any:
+    """The raw reading's law for ``n_wheels`` encoders (:mod:`ballbot.estimators.laws.reading`).
+
+    The one definition of the measurement model: :class:`RawSensors` and :func:`raw_reading`
+    run its Python target, the compiled loop prints it (``ballbot.targets.numba_source``).
+    """
+    from ballbot.estimators.laws import kinematics as _kinematics
+    from ballbot.estimators.laws import reading as _reading
+    from ballbot.law.definition import LawDefinition, ports_from
+    from ballbot.law.layout import Field, Layout
+    from ballbot.models.states import STATE
+
+    n = int(n_wheels)
+    params = Layout("ImuReadingParams", "params", [
+        Field("gravity", (), "m/s^2", "g"),
+        Field("position", (3,), "m", "accelerometer position, body axes from the ball centre"),
+        Field("gyro_matrix", (3, 3), "1", "(I + diag(s_g)) C_g^T"),
+        Field("accel_matrix", (3, 3), "1", "(I + diag(s_a)) C_a^T"),
+        Field("gyro_bias", (3,), "rad/s", "constant gyro bias"),
+        Field("accel_bias", (3,), "m/s^2", "constant accelerometer bias"),
+        Field("white", (), "1", "1: white noise added", dtype="int"),
+        Field("gyro_sigma", (), "rad/s", "gyro white noise per sample"),
+        Field("accel_sigma", (), "m/s^2", "accelerometer white noise per sample"),
+        Field("walk", (), "1", "1: the biases walk", dtype="int"),
+        Field("gyro_walk", (), "rad/s", "gyro bias walk per sample"),
+        Field("accel_walk", (), "m/s^2", "accelerometer bias walk per sample"),
+        Field("quantise", (), "1", "1: encoders quantised", dtype="int"),
+        Field("count", (), "rad", "one encoder count"),
+    ])
+    state = Layout("ImuReadingState", "state", [
+        Field("gyro_bias", (3,), "rad/s", "gyro bias now"),
+        Field("accel_bias", (3,), "m/s^2", "accelerometer bias now"),
+    ])
+    names = ([s.name for s in STATE] + [f"{s.name}_dot" for s in STATE]
+             + [f"wheel_angle_{i + 1}" for i in range(n)])
+    units = [s.unit for s in STATE] + [f"{s.unit}/s" for s in STATE] + ["rad"] * n
+    draws = [f"n_{i + 1}" for i in range(N_DRAWS)]
+    return LawDefinition(
+        name="imu_reading", modules=(_reading, _kinematics),
+        params=params, state=state, work=Layout("ImuReadingWork", "work", []),
+        signals=Layout("ImuReadingSignals", "signals", []),
+        measurement=ports_from(names, units), reference=ports_from(draws, ["1"] * N_DRAWS),
+        command=ports_from(raw_reading_names(n), raw_reading_units(n)),
+        dt=1.0, doc="the raw IMU's measurement model (gyro, accelerometer, encoders)")
+
+
+def reading_params(model: ImuModel, gravity: float, n_wheels: int, *, white: bool,
+                   walk: bool) -> Any:
+    """The parameter record of :func:`reading_definition` for a model.
+
+    ``white`` / ``walk``: the sample adds white noise / walks the biases (each needs the IMU's
+    sample period when its density is positive).
+    """
+    imu = model.imu
+    dt = model.sample_time
+    if (white or walk) and dt is None:
+        raise ValueError("white noise needs the IMU's sample period: use "
+                         "ImuModel.resolved(controller dt)")
+    counts = model.encoder_counts_per_rev
+    quantise = 0 < counts <= _EXACT_COUNTS
+    root = math.sqrt(dt) if walk else 0.0
+    return reading_definition(n_wheels).params.make(
+        gravity=float(gravity), position=np.asarray(imu.position, dtype=float),
+        gyro_matrix=sensor_matrix(imu.gyro.scale_error, imu.gyro.misalignment),
+        accel_matrix=sensor_matrix(imu.accelerometer.scale_error,
+                                   imu.accelerometer.misalignment),
+        gyro_bias=imu.gyro.bias, accel_bias=imu.accelerometer.bias, white=int(white),
+        gyro_sigma=_sigma(imu.gyro, dt) if white else 0.0,
+        accel_sigma=_sigma(imu.accelerometer, dt) if white else 0.0,
+        walk=int(walk), gyro_walk=root * imu.gyro.bias_walk,
+        accel_walk=root * imu.accelerometer.bias_walk, quantise=int(quantise),
+        count=2.0 * math.pi / counts if quantise else 1.0)
+
+
+def _white(model: ImuModel) -> bool:
+    """Whether a stochastic sample of the model adds white noise."""
+    return model.imu.gyro.noise_density > 0.0 or model.imu.accelerometer.noise_density > 0.0
+
+
+def _law_input(x: np.ndarray, x_dot: np.ndarray, wheel_angles: Any) -> np.ndarray:
+    return np.concatenate([_check_state(x), _check_state(x_dot, "x_dot"),
+                           np.asarray(wheel_angles, dtype=float).reshape(-1)])
+
+
 def raw_reading(model: ImuModel, x: np.ndarray, x_dot: np.ndarray, wheel_angles: np.ndarray,
                 *, gravity: float, gyro_bias: np.ndarray | None = None,
                 accel_bias: np.ndarray | None = None,
                 white: np.ndarray | None = None) -> np.ndarray:
     """The raw reading vector at one instant (:func:`raw_reading_names` order).
 
-    Deterministic: the random parts are arguments.
+    Deterministic: the random parts are arguments. Runs the reading law
+    (:func:`reading_definition`).
 
     Parameters
     ----------
@@ -358,31 +435,36 @@ def raw_reading(model: ImuModel, x: np.ndarray, x_dot: np.ndarray, wheel_angles:
     -------
     ndarray, shape (6 + n,)
     """
-    imu = model.imu
-    g_b = np.asarray(imu.gyro.bias if gyro_bias is None else gyro_bias, dtype=float)
-    a_b = np.asarray(imu.accelerometer.bias if accel_bias is None else accel_bias, dtype=float)
-    rate, force = _ideal(x, x_dot, imu.position, gravity)
-    gyro = sensor_matrix(imu.gyro.scale_error, imu.gyro.misalignment) @ rate + g_b
-    acc = sensor_matrix(imu.accelerometer.scale_error, imu.accelerometer.misalignment) @ force
-    acc = acc + a_b
+    y = _law_input(x, x_dot, wheel_angles)
+    n = y.shape[0] - 2 * N_X
+    draws = np.zeros(N_DRAWS)
     if white is not None:
         z = np.asarray(white, dtype=float)
         if z.shape != (N_INERTIAL,):
             raise ValueError(f"white must have shape ({N_INERTIAL},), got {z.shape}")
-        if imu.gyro.noise_density > 0.0 or imu.accelerometer.noise_density > 0.0:
-            if imu.sample_time is None:
-                raise ValueError("white noise needs the IMU's sample period: use "
-                                 "ImuModel.resolved(controller dt)")
-            gyro = gyro + _sigma(imu.gyro, imu.sample_time) * z[:3]
-            acc = acc + _sigma(imu.accelerometer, imu.sample_time) * z[3:]
-    enc = quantize_angle(np.asarray(wheel_angles, dtype=float), model.encoder_counts_per_rev)
-    return np.concatenate([gyro, acc, enc])
+        draws[:N_INERTIAL] = z
+    law = _reading_law(model, float(gravity), n, white is not None and _white(model))
+    imu = model.imu
+    law.state.gyro_bias[:] = np.asarray(imu.gyro.bias if gyro_bias is None else gyro_bias,
+                                        dtype=float)
+    law.state.accel_bias[:] = np.asarray(
+        imu.accelerometer.bias if accel_bias is None else accel_bias, dtype=float)
+    return law.step(y, draws)
+
+
+@functools.lru_cache(maxsize=32)
+def _reading_law(model: ImuModel, gravity: float, n: int, white: bool) -> Any:
+    """A Python-target instance of the reading law without bias walk (its state is set before
+    every step: :func:`raw_reading` keeps none between calls)."""
+    return reading_definition(n).instance(reading_params(model, gravity, n, white=white,
+                                                         walk=False))
 
 
 class RawSensors:
     """The raw sensors of one run: biases that walk, noise from the run's generator.
 
     Built by :meth:`ImuModel.build`. Call :meth:`sample` once per IMU sample, in time order.
+    Each sample is a step of the reading law (:func:`reading_definition`, Python target).
 
     Parameters
     ----------
@@ -406,10 +488,18 @@ class RawSensors:
         self.model = model
         self.gravity = float(gravity)
         self.rng = rng
-        dt = model.sample_time or 0.0
-        self._walk = math.sqrt(dt) * np.repeat([model.imu.gyro.bias_walk,
-                                                model.imu.accelerometer.bias_walk], 3)
+        self._laws: dict[int, Any] = {}
         self.reset()
+
+    def _law(self, n: int) -> Any:
+        law = self._laws.get(n)
+        if law is None:
+            stochastic = self.model.is_stochastic
+            law = reading_definition(n).instance(reading_params(
+                self.model, self.gravity, n, white=stochastic and _white(self.model),
+                walk=stochastic))
+            self._laws[n] = law
+        return law
 
     def reset(self) -> None:
         """Start a run: biases at their constant values."""
@@ -418,19 +508,19 @@ class RawSensors:
 
     def sample(self, x: np.ndarray, x_dot: np.ndarray, wheel_angles: np.ndarray) -> np.ndarray:
         """One IMU sample: the raw reading (see :func:`raw_reading`); the biases then walk."""
-        z = self.rng.standard_normal(N_DRAWS) if self.model.is_stochastic else None
-        y = raw_reading(self.model, x, x_dot, wheel_angles, gravity=self.gravity,
-                        gyro_bias=self.gyro_bias, accel_bias=self.accel_bias,
-                        white=None if z is None else z[:N_INERTIAL])
-        if z is not None:
-            step = self._walk * z[N_INERTIAL:]
-            self.gyro_bias = self.gyro_bias + step[:3]
-            self.accel_bias = self.accel_bias + step[3:]
-        return y
+        z = self.rng.standard_normal(N_DRAWS) if self.model.is_stochastic else np.zeros(N_DRAWS)
+        y = _law_input(x, x_dot, wheel_angles)
+        law = self._law(y.shape[0] - 2 * N_X)
+        law.state.gyro_bias[:] = self.gyro_bias
+        law.state.accel_bias[:] = self.accel_bias
+        out = law.step(y, z)
+        self.gyro_bias = law.state.gyro_bias.copy()
+        self.accel_bias = law.state.accel_bias.copy()
+        return out
 
 
 __all__ = [
     "ACCEL_NAMES", "GYRO_NAMES", "ImuModel", "N_DRAWS", "RawSensors", "body_rate",
     "point_acceleration", "raw_reading", "raw_reading_names", "raw_reading_units",
-    "sensor_matrix", "specific_force",
+    "reading_definition", "reading_params", "sensor_matrix", "specific_force",
 ]
