@@ -501,6 +501,11 @@ class RawSensors:
             self._laws[n] = law
         return law
 
+    def law_params(self, n_wheels: int) -> Any:
+        """The reading law's parameter record of these sensors with ``n_wheels`` encoders (what
+        :meth:`sample` runs; the compiled loop prints the same law)."""
+        return self._law(int(n_wheels)).params
+
     def reset(self) -> None:
         """Start a run: biases at their constant values."""
         self.gyro_bias = np.array(self.model.imu.gyro.bias, dtype=float)

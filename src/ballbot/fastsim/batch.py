@@ -52,6 +52,7 @@ from ballbot.fastsim.compiled import (
 from ballbot.fastsim.layouts import Disturbances, Grid, Outcome, Record, Rk45, Runs
 from ballbot.fastsim.linear_controller import LinearController, to_linear_controller
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
+from ballbot.fastsim.rawpath import prepare_raw
 from ballbot.fastsim.sensors import prepare_hardware
 from ballbot.models.states import N_X, STATE_NAMES
 from ballbot.simulation.disturbances import breakpoints
@@ -97,6 +98,11 @@ class BatchResult:
         the sample of the row (the last row repeats the last sample's), its entries in order
         (:func:`ballbot.law.definition.record_values`); :meth:`result` names them as the
         reference does.
+    raw_signals, imu_rows : ndarray or None
+        With ``record`` and raw sensors: per row the latest raw reading, estimate and estimator
+        signals, shape (N, R, 6 + n_u + 10 + n_e), and every IMU sample (time, reading, torque
+        held from it on, truth), shape (N, K, 1 + 6 + 2 n_u + 10)
+        (:mod:`ballbot.fastsim.rawpath`); :meth:`result` names them as the reference does.
     n_rows : ndarray of int, shape (N,)
         Recorded rows of each run.
     wall_s : float
@@ -118,6 +124,8 @@ class BatchResult:
     commanded_inputs: np.ndarray | None = None
     signals: np.ndarray | None = None
     law_signals: np.ndarray | None = None
+    raw_signals: np.ndarray | None = None
+    imu_rows: np.ndarray | None = None
     wall_s: float = 0.0
     settings: dict[str, Any] = field(default_factory=dict)
     _context: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -200,6 +208,16 @@ class BatchResult:
         hw = c["hardware"]
         hw_signals, hw_units = (({}, {}) if self.signals is None
                                 else hw.signals(i, self.signals[i, :n]))
+        raw = c["raw"]
+        imu_samples: dict[str, np.ndarray] = {}
+        if raw is not None and self.raw_signals is not None and self.imu_rows is not None:
+            # the reference's order: ..., the raw path's signals, then the limit flag
+            limited = hw_signals.pop("actuator_limited")
+            raw_signals, raw_units = raw.signals(i, self.raw_signals[i, :n], states)
+            hw_signals |= raw_signals
+            hw_units |= raw_units
+            hw_signals["actuator_limited"] = limited
+            imu_samples = raw.samples(i, self.imu_rows[i])
         signals, units = self._law_signals(i, n, plant, set(hw_signals))
         signals |= hw_signals
         units |= hw_units
@@ -213,8 +231,10 @@ class BatchResult:
             input_units=tuple(s.unit for s in plant.inputs),
             state_names=tuple(s.name for s in plant.state),
             state_units=tuple(s.unit for s in plant.state),
-            settings=dict(self.settings) | _run_limits(c, i) | hw.settings(i),
+            settings=(dict(self.settings) | _run_limits(c, i) | hw.settings(i)
+                      | ({} if raw is None else raw.settings(i))),
             disturbances=tuple(describe(d) for d in c["disturbances"][i]),
+            imu_samples=imu_samples,
         )
 
 
@@ -498,6 +518,8 @@ def simulate_batch(
     sensors: Any = None,
     delay_steps: Any = 0,
     seed: Any = None,
+    imu: Any = None,
+    estimator: Any = None,
     record: bool = False,
     parallel: bool = True,
     threads: int | None = None,
@@ -540,6 +562,11 @@ def simulate_batch(
     seed : int, numpy Generator, None, or sequence of N of them
         Seed of the sensor noise: one value seeds every run with it (N reference runs with
         that seed); give one per run for independent noise. A Generator serves one run only.
+    imu : ImuModel or sequence of N of them, optional
+        Raw sensors (:mod:`ballbot.imu`), given with ``estimator`` and not with ``sensors``:
+        in every run of the batch or in none (see :func:`simulate_fast`).
+    estimator : EstimatorSpec, LawEstimator or sequence of N of them, optional
+        The estimator of each run (one kind per batch).
     record : bool
         Keep the trajectories at the control rate (memory: N x (t_final / dt) rows).
     parallel : bool
@@ -564,7 +591,7 @@ def simulate_batch(
     n_u = len(plant.inputs)
     x0a = np.asarray(x0, dtype=float)
     n = _n_runs(x0a, robots, controllers, parameters, disturbances, torque_limit, sensors,
-                delay_steps, seed)
+                delay_steps, seed, imu, estimator)
     if x0a.ndim == 1:
         x0a = np.broadcast_to(x0a, (n, x0a.shape[0]))
     if x0a.shape != (n, n_x) or not np.all(np.isfinite(x0a)):
@@ -603,19 +630,29 @@ def simulate_batch(
                 raise BallbotInputError(f"{what} must be finite and > 0, got {v!r}")
     max_step_v = math.inf if max_step is None else float(max_step)
 
+    from ballbot.fastsim.sensors import _per_run as _one_or_per_run
+
+    imus = _one_or_per_run(imu, n, "imu")
+    estimators = _one_or_per_run(estimator, n, "estimator")
+    # IMU samples per period (1: none; checked by the raw path's builder below)
+    ms = [1 if m is None or not hasattr(m, "samples_per_period") else m.samples_per_period(dt)
+          for m in imus]
     # Groups of runs on one time grid, their intervals and segments concatenated.
-    groups: dict[tuple[float, ...], list[int]] = {}
+    groups: dict[tuple[Any, ...], list[int]] = {}
     for i, ds in enumerate(dists):
-        key = tuple(sorted({float(d.start) for d in ds} | {float(d.end) for d in ds}))
+        key = (ms[i], *sorted({float(d.start) for d in ds} | {float(d.end) for d in ds}))
         groups.setdefault(key, []).append(i)
     grid_parts: dict[str, list[np.ndarray]] = {k: [] for k in Grid._fields[:-1]}
     refs_parts: list[np.ndarray] = []
     group_range: list[tuple[int, int]] = []
     n_int_total = 0
     n_seg_total = 0
+    imu_counts = [0] * n
     for members in groups.values():
-        g = time_grid(dt, t_final, breakpoints(dists[members[0]]), substeps)
-        for k in ("it0", "it1", "st0", "st1", "sn"):
+        g = time_grid(dt, t_final, breakpoints(dists[members[0]]), substeps, ms[members[0]])
+        for i in members:
+            imu_counts[i] = int(np.sum(g.ssample))
+        for k in ("it0", "it1", "st0", "st1", "sn", "ssample"):
             grid_parts[k].append(getattr(g, k))
         grid_parts["iseg0"].append(g.iseg0 + n_seg_total)
         grid_parts["iseg1"].append(g.iseg1 + n_seg_total)
@@ -627,7 +664,10 @@ def simulate_batch(
     grid = Grid(*(np.ascontiguousarray(np.concatenate(grid_parts[k])) for k in Grid._fields[:-1]),
                 refs)
     n_rec_rows = max(b - a for a, b in group_range) + 1
-    hw = prepare_hardware(plant, robots, sensors, delay_steps, seed, n, n_rec_rows - 1, dt)
+    hw = prepare_hardware(plant, robots, sensors, delay_steps, seed, n, n_rec_rows - 1, dt,
+                          raw=[m is not None for m in imus])
+    raw = prepare_raw(plant, robots, imus, estimators, x0a, _one_or_per_run(seed, n, "seed"),
+                      imu_counts, dt)
 
     # Tasks: blocks of LANES runs (padded with a repeat of the group's last run), lone runs.
     task_l: list[int] = []
@@ -660,9 +700,11 @@ def simulate_batch(
     # The law's rows: one per lane of every task (a lane repeating a run keeps its own state).
     lanes = task_l if method == "rk4" else [1] * len(task_runs)
     row0 = np.concatenate([[0], np.cumsum(lanes)]).astype(np.int64)
-    kernel = load_kernel(plant.options, law)
-    law_rec = law_records(kernel, law, [law_params[runs_arr[t, j]]
-                                        for t in range(len(lanes)) for j in range(lanes[t])])
+    raw_laws = None if raw is None else raw.laws()
+    kernel = load_kernel(plant.options, law, raw=raw_laws)
+    row_runs = [int(runs_arr[t, j]) for t in range(len(lanes)) for j in range(lanes[t])]
+    law_rec = law_records(kernel, law, [law_params[r] for r in row_runs])
+    raw_tab = None if raw is None else raw.kernel_tables(kernel, raw_laws, row_runs)
 
     out = Outcome(status=np.zeros(n, np.int64), t_end=np.zeros(n), x_end=np.zeros((n, n_x)),
                   cos_min=np.zeros(n), torque_max=np.zeros(n), n_steps=np.zeros(n, np.int64),
@@ -675,7 +717,10 @@ def simulate_batch(
                  u=np.full((n_rec, rows, n_u), np.nan),
                  u_cmd=np.full((n_rec, rows, n_u), np.nan),
                  hw=np.full((n_rec if hw.on else 0, rows, hw.n_signals), np.nan),
-                 law=np.full((n_rec, rows, law.n_signals), np.nan))
+                 law=np.full((n_rec, rows, law.n_signals), np.nan),
+                 raw=np.full((n_rec if raw else 0, rows, raw.n_row if raw else 0), np.nan),
+                 imu=np.full((n_rec if raw else 0, max(imu_counts) if raw else 0,
+                              raw.n_sample if raw else 0), np.nan))
     n_samples = np.zeros(n, np.int64)
     tables = hw.kernel_tables(n_samples)
     plant_runs = Runs(x0=x0a.copy(), params=pr, wheels=wt, limit=lim, cos_fall=cos_fall)
@@ -688,19 +733,21 @@ def simulate_batch(
             # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
             scratch = np.empty(n_scratch) if tl[b] > 1 else None
             kernel.run_block_rk4(runs_arr[b], int(row0[b]), int(i0[b]), int(i1[b]), scratch,
-                                 grid, plant_runs, dist, law_rec, out, rec, tables)
+                                 grid, plant_runs, dist, law_rec, out, rec, tables, raw_tab)
     else:
         order = np.arange(runs_arr.shape[0])
         tol = Rk45(float(rtol), float(atol), max_step_v)
 
         def run_task(b: int) -> None:
             kernel.run_one_rk45(int(runs_arr[b, 0]), int(row0[b]), int(i0[b]), int(i1[b]), tol,
-                                grid, plant_runs, dist, law_rec, out, rec, tables)
+                                grid, plant_runs, dist, law_rec, out, rec, tables, raw_tab)
 
     t0 = time.perf_counter()
     run_tasks(run_task, [int(b) for b in order], parallel=parallel, threads=threads)
     wall = time.perf_counter() - t0
     hw.finish(n_samples)
+    if raw is not None:
+        raw.finish()
 
     settings: dict[str, Any] = {
         "engine": "ballbot.fastsim (numba)", "dt_s": dt, "t_final_s": t_final,
@@ -720,7 +767,7 @@ def simulate_batch(
                "t_final": t_final, "fall_tilt": fall_tilt, "robot_names": robot_names,
                "controller_names": [c.name for c in ctrls], "hardware": hw,
                "torque_limits": lim, "controller_limits": [_own_limit(c) for c in ctrls],
-               "definitions": definitions}
+               "definitions": definitions, "raw": raw}
     return BatchResult(
         status=out.status, t_end=out.t_end, x_end=out.x_end,
         peak_tilt=np.arccos(np.clip(out.cos_min, -1.0, 1.0)), max_torque=out.torque_max,
@@ -728,7 +775,9 @@ def simulate_batch(
         time=rec.t if record else None, states=rec.x if record else None,
         inputs=rec.u if record else None, commanded_inputs=rec.u_cmd if record else None,
         signals=rec.hw if record and hw.on else None,
-        law_signals=rec.law if record else None, wall_s=wall, settings=settings,
+        law_signals=rec.law if record else None,
+        raw_signals=rec.raw if record and raw else None,
+        imu_rows=rec.imu if record and raw else None, wall_s=wall, settings=settings,
         _context=context,
     )
 
@@ -752,6 +801,8 @@ def simulate_fast(
     sensors: Any = None,
     delay_steps: int = 0,
     seed: Any = None,
+    imu: Any = None,
+    estimator: Any = None,
 ) -> Any:
     """Simulate the 3D plant under a linear or a Lotfiani controller in the compiled loop.
 
@@ -794,6 +845,12 @@ def simulate_fast(
         Computation delay: samples between computing a command and applying it.
     seed : int or numpy.random.Generator, optional
         Seed of the sensor noise (``None``: fresh entropy), as the reference's.
+    imu : ImuModel, optional
+        Raw sensors (:mod:`ballbot.imu`), sampled ``dt / imu.sample_time`` times per period,
+        given with ``estimator`` and not with ``sensors``; the result holds the reference's
+        raw-path signals and ``imu_samples`` (:mod:`ballbot.fastsim.rawpath`).
+    estimator : EstimatorSpec or LawEstimator, optional
+        What turns the raw readings into the state the controller receives.
 
     Returns
     -------
@@ -805,7 +862,7 @@ def simulate_fast(
         reference=reference, disturbances=[tuple(disturbances)], torque_limit=torque_limit,
         fall_tilt=fall_tilt, integrator=integrator, step=step, rk4_substeps=rk4_substeps,
         rtol=rtol, atol=atol, max_step=max_step, sensors=sensors, delay_steps=delay_steps,
-        seed=seed, record=True, parallel=False,
+        seed=seed, imu=imu, estimator=estimator, record=True, parallel=False,
     )
     return batch.result(0)
 

@@ -151,10 +151,10 @@ def _record_fields(layouts: Sequence[Layout]) -> str:
                    for lay in layouts)
 
 
-def _signals_out_source(layout: Layout) -> str:
-    """``law_signals_out(signals, row, out)``: the row's entries, field by field, each in C
+def _signals_out_source(layout: Layout, role: str = "law") -> str:
+    """``<role>_signals_out(signals, row, out)``: the row's entries, field by field, each in C
     order (the order of :func:`ballbot.law.definition.record_values`)."""
-    lines = [_LAW_JIT_LINE, "def law_signals_out(signals, row, out):",
+    lines = [_LAW_JIT_LINE, f"def {role}_signals_out(signals, row, out):",
              '    """out = row ``row`` of the signal record, field by field (printed from its '
              'layout)."""',
              "    k = 0"]
@@ -171,11 +171,13 @@ def _signals_out_source(layout: Layout) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def kernel_law(definition: LawDefinition) -> KernelLaw:
+def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
     """The kernel's law block of a law definition: its functions printed for the compiled loop.
 
     The printed text does not depend on the sizes of the records (the loops read them from the
-    arrays), so one kernel module serves every controller of the law.
+    arrays), so one kernel module serves every controller of the law. ``role`` names what the
+    loops call: ``<role>_reset``, ``<role>_step``, ``<role>_signals_out`` (``law``: the
+    controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`).
     """
     from ballbot.law.types import RECORD_TYPES
     from ballbot.targets.numba_source import law_numba_source, printed_name
@@ -193,16 +195,56 @@ def kernel_law(definition: LawDefinition) -> KernelLaw:
             line = f"{_LAW_JIT_LINE}\ndef {printed_name(prefix, name)}("
             functions = functions.replace(line, line.replace(_LAW_JIT_LINE, _LAW_INLINE_JIT_LINE))
     text = (
-        f"# The controller: law {definition.name!r} ({definition.doc}), printed from its "
+        f"# The {_ROLES[role]}: law {definition.name!r} ({definition.doc}), printed from its "
         f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"
         + _record_fields(layouts) + "\n\n"
         + functions + "\n\n"
-        + f"law_reset = {printed_name(prefix, definition.reset_name)}\n"
-        + f"law_step = {printed_name(prefix, definition.step_name)}\n\n\n"
-        + _signals_out_source(definition.signals)
+        + f"{role}_reset = {printed_name(prefix, definition.reset_name)}\n"
+        + f"{role}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
+        + _signals_out_source(definition.signals, role)
     )
     digest = hashlib.sha256(text.encode()).hexdigest()
     return KernelLaw(definition.name, digest, lambda: text, *layouts)
+
+
+_ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading"}
+
+
+@dataclass(frozen=True, eq=False)
+class RawLaws:
+    """The raw-sensor path's two laws in a kernel module: the estimator (``est_*``) and the raw
+    reading (``imu_*``), each printed from its one definition (:func:`kernel_law`)."""
+
+    estimator: KernelLaw
+    reading: KernelLaw
+
+    @property
+    def name(self) -> str:
+        """Names the kernel module's file (with the controller's law)."""
+        return self.estimator.name
+
+    @property
+    def digest(self) -> str:
+        """What identifies the two printed blocks."""
+        return hashlib.sha256((self.estimator.digest + self.reading.digest).encode()).hexdigest()
+
+    def source(self) -> str:
+        """The two blocks' text."""
+        return self.estimator.source() + "\n\n" + self.reading.source()
+
+
+def raw_laws(estimator: LawDefinition, reading: LawDefinition) -> RawLaws:
+    """The raw path's block of an estimator's and the raw reading's definitions."""
+    return RawLaws(kernel_law(estimator, "est"), kernel_law(reading, "imu"))
+
+
+# Without a raw path the loops' raw code is pruned (``raw is None``) and never typed; these
+# names only have to exist.
+_NO_RAW = "\n\n".join(
+    f"{_LAW_JIT_LINE}\ndef {name}({args}):\n    return None\n" for name, args in (
+        ("est_reset", "params, state, row"), ("est_step", "p, s, w, y, r, u, o, row"),
+        ("est_signals_out", "signals, row, out"), ("imu_reset", "params, state, row"),
+        ("imu_step", "p, s, w, y, r, u, o, row")))
 
 
 def law_records(kernel: ModuleType, law: KernelLaw, params: Sequence[Any]) -> Any:
@@ -287,9 +329,12 @@ def _generator_digest() -> str:
     return h.hexdigest()
 
 
-def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> str:
-    """Cache key of the kernel module of ``options`` and ``law``."""
-    return _kernel_key(options, law.name, law.digest, lanes)
+def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
+               raw: RawLaws | None = None) -> str:
+    """Cache key of the kernel module of ``options``, ``law`` (and the raw path's ``raw``)."""
+    if raw is None:
+        return _kernel_key(options, law.name, law.digest, lanes)
+    return _kernel_key(options, f"{law.name}+{raw.name}", law.digest + raw.digest, lanes)
 
 
 @functools.lru_cache(maxsize=64)  # once per process: the key reads package metadata (slow)
@@ -305,7 +350,8 @@ def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int) -> st
 
 
 def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
-                  lanes: int = LANES, model: tuple[str, str] | None = None) -> str:
+                  lanes: int = LANES, model: tuple[str, str] | None = None,
+                  raw: RawLaws | None = None) -> str:
     """Text of the kernel module (module docstring): model block, law block, template parts.
 
     Parameters
@@ -319,10 +365,13 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
         Rollouts per vectorised block.
     model : (str, str), optional
         File name and text of the model's generated module (read here by default).
+    raw : RawLaws, optional
+        The raw path's estimator and reading laws (:func:`raw_laws`), printed after the
+        controller's (default: stubs of their names, which no loop then compiles).
     """
     from ballbot.fastsim.model_source import model_block, model_module_text
 
-    key = kernel_key(options, law, lanes) if key is None else key
+    key = kernel_key(options, law, lanes, raw) if key is None else key
     model = model_module_text(options) if model is None else model
     parts, imports = _parts()
     codes = ", ".join(s.upper() for s in STATUSES)
@@ -339,39 +388,44 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
     )
     # the first part (compile options, small pieces) before the printed blocks, which use it
     return "\n\n".join([header, parts[0], model_block(options, lanes, model), law.source(),
-                        *parts[1:]])
+                        _NO_RAW if raw is None else raw.source(), *parts[1:]])
 
 
 _KERNELS: dict[str, ModuleType] = {}
 
 
-def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int) -> str:
+def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int,
+                   raw: RawLaws | None = None) -> str:
     """File name prefix of a kernel module in the model cache."""
     return (f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}_{lanes}_"
-            f"{law.name}")
+            f"{law.name}" + ("" if raw is None else f"_{raw.name}"))
 
 
-def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> ModuleType:
-    """The kernel module of ``options`` and ``law`` (memory, the disk cache, or generated now)."""
+def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
+                raw: RawLaws | None = None) -> ModuleType:
+    """The kernel module of ``options`` and ``law`` (and the raw path's ``raw``): from memory,
+    the disk cache, or generated now."""
     from ballbot.fastsim.model_source import model_module_text
     from ballbot.models import codegen
 
-    key = kernel_key(options, law, lanes)
+    key = kernel_key(options, law, lanes, raw)
     mod = _KERNELS.get(key)
     if mod is None:
         # The model modules are loaded before (the law's too: law.source() is read once and
         # kept): codegen's lock is held while generating.
         model = model_module_text(options)
         law.source()
+        if raw is not None:
+            raw.source()
         mod = codegen.load_or_generate(
-            _kernel_prefix(options, law, lanes), key,
-            lambda: kernel_source(options, law, key, lanes, model))
+            _kernel_prefix(options, law, lanes, raw), key,
+            lambda: kernel_source(options, law, key, lanes, model, raw))
         _KERNELS[key] = mod
     return mod
 
 
 def kernel_compiled(options: ModelOptions, law: KernelLaw, integrator: str,
-                    lanes: int = LANES) -> bool:
+                    lanes: int = LANES, raw: RawLaws | None = None) -> bool:
     """Whether a run with ``integrator`` finds the kernel compiled (in this process or in numba's
     disk cache); False: the next run generates and compiles it first (seconds).
 
@@ -381,13 +435,13 @@ def kernel_compiled(options: ModelOptions, law: KernelLaw, integrator: str,
     """
     from ballbot.models import codegen
 
-    key = kernel_key(options, law, lanes)
-    if key not in _KERNELS and not codegen.cache_path(_kernel_prefix(options, law, lanes),
+    key = kernel_key(options, law, lanes, raw)
+    if key not in _KERNELS and not codegen.cache_path(_kernel_prefix(options, law, lanes, raw),
                                                       key).is_file():
         return False
     entry = "run_block_rk4" if integrator == "rk4" else "run_one_rk45"
     try:
-        dispatcher = getattr(load_kernel(options, law, lanes), entry)
+        dispatcher = getattr(load_kernel(options, law, lanes, raw), entry)
         if dispatcher.signatures:
             return True
         return bool(dispatcher._cache._cache_file._load_index())

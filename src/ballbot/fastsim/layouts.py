@@ -16,11 +16,13 @@ import sys
 from collections import namedtuple
 from typing import Any
 
-Grid = namedtuple("Grid", ["it0", "it1", "iseg0", "iseg1", "st0", "st1", "sn", "refs"])
+Grid = namedtuple("Grid", ["it0", "it1", "iseg0", "iseg1", "st0", "st1", "sn", "ssample",
+                           "refs"])
 """The time grids of a batch (:class:`ballbot.simulation.grid.TimeGrid` of each group of runs,
 concatenated): interval bounds ``it0``, ``it1`` [s], each interval's segments
-``iseg0[k]:iseg1[k]``, segment bounds ``st0``, ``st1`` [s] and RK4 steps ``sn``, and the
-reference sampled at every interval start, ``refs`` (n_intervals, 6)."""
+``iseg0[k]:iseg1[k]``, segment bounds ``st0``, ``st1`` [s], RK4 steps ``sn`` and whether the
+raw sensors sample at the segment's start ``ssample``, and the reference sampled at every
+interval start, ``refs`` (n_intervals, 6)."""
 
 Runs = namedtuple("Runs", ["x0", "params", "wheels", "limit", "cos_fall"])
 """Per run: initial state ``x0`` (N, n_x), the model's parameter vector ``params`` (N, N_P),
@@ -40,18 +42,29 @@ Outcome = namedtuple("Outcome", ["status", "t_end", "x_end", "cos_min", "torque_
 least ``cos(tilt)`` over the steps, the largest applied torque [N m], the integration steps and
 the recorded rows."""
 
-Record = namedtuple("Record", ["on", "offset", "t", "x", "u", "u_cmd", "hw", "law"])
+Record = namedtuple("Record", ["on", "offset", "t", "x", "u", "u_cmd", "hw", "law", "raw",
+                               "imu"])
 """The recorded rows (``on``: record at all). Run ``r``'s rows are ``[offset[r], row]`` of the
 arrays (``offset[r] < 0``: not recorded): time ``t`` [s], state ``x``, applied torques ``u`` and
 the controller's ``u_cmd`` [N m], the hardware's signals ``hw`` (see
 :mod:`ballbot.fastsim.sensors`) and the law's signals ``law`` (its signal record's entries in
-order, :func:`ballbot.law.definition.record_values`)."""
+order, :func:`ballbot.law.definition.record_values`); with the raw path, per row ``raw``: the
+latest raw reading (6 + n_u), estimate (10) and estimator signals, and per IMU sample ``imu``:
+its time, reading, the torque demand held from it on (n_u) and the true state (10)
+(:mod:`ballbot.fastsim.rawpath`)."""
 
 Hardware = namedtuple("Hardware", ["flags", "real", "J", "noise", "n_samples"])
 """The sensor models and delays of the runs (:mod:`ballbot.fastsim.sensors`): integer
 ``flags`` (N, 9) and real settings ``real`` (N, 9), ``J`` = pinv(W) (N, 3, n_u), the IMU noise
 of every sample ``noise`` (N, S, 6), and the samples each run took, ``n_samples`` (N,) (written).
 Passed as None when no run has any (the kernel variant without them)."""
+
+Raw = namedtuple("Raw", ["est", "imu", "noise", "n_imu"])
+"""The raw sensors and estimators of the runs (:mod:`ballbot.fastsim.rawpath`): the estimator's
+and the raw reading's records ``est`` and ``imu`` (each a Law, one row per lane as the
+controller's), the 12 standard normal draws of every IMU sample ``noise`` (N, K, 12) ((N, 1, 12)
+of zeros when no run's IMU is stochastic), and the IMU samples each run took ``n_imu`` (N,)
+(written). Passed as None when no run has raw sensors (the kernel variant without them)."""
 
 Rk45 = namedtuple("Rk45", ["rtol", "atol", "max_step"])
 """The error-controlled integrator's tolerances and largest step [s]."""

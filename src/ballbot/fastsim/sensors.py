@@ -173,7 +173,8 @@ class Hardware:
 
 
 def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, delay_steps: Any,
-                     seed: Any, n: int, n_samples: int, dt: float) -> Hardware:
+                     seed: Any, n: int, n_samples: int, dt: float,
+                     raw: Sequence[bool] | None = None) -> Hardware:
     """The kernel's tables for N runs.
 
     Parameters
@@ -193,8 +194,15 @@ def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, del
         Controller samples of a full run.
     dt : float
         Sample period [s].
+    raw : sequence of N bool, optional
+        Runs with raw sensors and an estimator (:mod:`ballbot.fastsim.rawpath`): they have
+        wheel angles and the hardware's signals too; no sensor model with them.
     """
     models = _per_run(sensors, n, "sensors")
+    raw = [False] * n if raw is None else list(raw)
+    if any(r and m is not None for r, m in zip(raw, models, strict=True)):
+        raise BallbotInputError("give either sensors (filtered angles and odometry) or imu with "
+                                "estimator (raw sensors), not both")
     for m in models:
         if m is not None and not isinstance(m, SensorModel):
             raise BallbotInputError(f"sensors must be a SensorModel or None, got {m!r}")
@@ -207,8 +215,8 @@ def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, del
                                 "per run")
     n_u = len(plant.inputs)
     robots = list(robots) if robots is not None else [plant.robot] * n
-    aug = np.array([m is not None or d > 0 for m, d in zip(models, delays, strict=True)],
-                   dtype=bool)
+    aug = np.array([m is not None or d > 0 or w for m, d, w in zip(models, delays, raw,
+                                                                   strict=True)], dtype=bool)
     h_int = np.zeros((n, _N_INT), dtype=np.int64)
     h_real = np.zeros((n, _N_REAL))
     h_J = np.zeros((n, 3, n_u))

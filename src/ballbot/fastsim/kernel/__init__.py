@@ -15,6 +15,7 @@ one module in the model cache, compiled by numba (``cache=True``).
 ``crossing.py``    the fall crossing inside a step (Brent's method, as scipy's brentq)
 ``rk45.py``        scipy's RK45 step control over one segment
 ``hardware.py``    wheel angles and speeds, the sensor model, the computation delay
+``raw.py``         the raw IMU sample and the estimator (the printed laws ``imu_*``, ``est_*``)
 ``controller.py``  the controller sample: the law's printed functions on the kernel's records
 ``loops.py``       the entry points: RK4 blocks of lanes, one RK45 rollout, the recorded rows
 ``stepper.py``     learning environments: one control period of many, the caller's torques
@@ -24,6 +25,6 @@ To change the compiled loop, change these files (and ``fastsim/layouts.py`` for 
 side hands in); the kernel key covers their text, so the next run regenerates and recompiles.
 """
 
-PARTS: tuple[str, ...] = ("common", "rk4", "dopri", "crossing", "rk45", "hardware",
+PARTS: tuple[str, ...] = ("common", "rk4", "dopri", "crossing", "rk45", "hardware", "raw",
                           "controller", "loops", "stepper")
 """The template files in the order they are joined."""

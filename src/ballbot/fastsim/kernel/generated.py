@@ -10,7 +10,10 @@ structure and one controller law, before the template files.
   ``external_jacobians`` and ``drive_jacobian``;
 * the law block (:mod:`ballbot.targets.numba_source`): the controller's law printed from its one
   definition, its records' fields, and the names the loops call, ``law_reset``, ``law_step`` and
-  ``law_signals_out``.
+  ``law_signals_out``;
+* the raw path's block: the estimator's law (``est_reset``, ``est_step``, ``est_signals_out``)
+  and the raw reading's (``imu_reset``, ``imu_step``), printed the same way, or stubs of these
+  names in a kernel without a raw path (the loops then never compile a call of them).
 """
 
 from numba import njit
@@ -84,3 +87,34 @@ def law_signals_out(signals, row, out):
     """out = the entries of row ``row`` of the signal record, field by field, in order."""
     raise NotImplementedError
 
+
+
+@njit
+def est_reset(params, state, row):
+    """The estimator law's ``reset`` (the raw path; stubs without one: never compiled)."""
+    raise NotImplementedError
+
+
+@njit
+def est_step(params, state, work, y, r, u, signals, row):
+    """The estimator law's ``step``: raw reading y, last command r, estimate u."""
+    raise NotImplementedError
+
+
+@njit
+def est_signals_out(signals, row, out):
+    """out = the entries of row ``row`` of the estimator's signal record, in order."""
+    raise NotImplementedError
+
+
+@njit
+def imu_reset(params, state, row):
+    """The raw reading law's ``reset`` (biases at their constants)."""
+    raise NotImplementedError
+
+
+@njit
+def imu_step(params, state, work, y, r, u, signals, row):
+    """The raw reading law's ``step``: y = [x, x_dot, wheel angles], r = the 12 draws,
+    u = the raw reading."""
+    raise NotImplementedError

@@ -5,8 +5,9 @@ Both sample the controller at every interval start of the time grid (``grid``, f
 run as :func:`ballbot.simulation.simulate` does (fell, diverged, failed). Their arguments are
 the named layouts of :mod:`ballbot.fastsim.layouts`: ``grid`` (Grid), ``plant`` (Runs),
 ``dist`` (Disturbances), ``law`` (Law), ``out`` (Outcome), ``rec`` (Record) and ``hw``
-(Hardware, or None: no run has sensors, wheel angles or a delay); ``dist`` is None too when no
-run has a disturbance. Per-run data are read through the block's ``runs`` (run of each lane);
+(Hardware, or None: no run has sensors, wheel angles or a delay) and ``raw`` (Raw, or None:
+no run has raw sensors and an estimator; with them ``hw`` is on too); ``dist`` is None too when
+no run has a disturbance. Per-run data are read through the block's ``runs`` (run of each lane);
 the law's rows are ``row0 + lane``.
 
 Compile-time variants. numba compiles one version of a function per argument types and prunes
@@ -51,6 +52,7 @@ from ballbot.fastsim.kernel.hardware import (
     _wheel_lanes,
     _wheel_speeds,
 )
+from ballbot.fastsim.kernel.raw import _raw_hold, _raw_record, _raw_reset, _raw_sample
 from ballbot.fastsim.kernel.rk4 import _lane_forces, _rk4_one
 from ballbot.fastsim.kernel.rk45 import _rk45_segment
 from ballbot.fastsim.layouts import Active, Rk45Work, StepContext
@@ -68,8 +70,27 @@ def _stop_lane(L, j, code, t, status, t_end, alive, x):
         x[i * L + j] = 0.0
 
 
+@njit(**_JIT_NO_RC)
+def _block_imu(raw, rec, dist, L, j, r, row, k, t, xj, T, p1, lane_dist, act, x1, t1, q1, wa,
+               held, yin, xdot, reading, est):
+    """IMU sample k of lane j (run r) of a block at time t: the lane's state ``xj``, its drive
+    torque in the lane-minor ``T`` and its disturbances of the last segment (``lane_dist``,
+    ``act``) give the derivative (:func:`_raw_sample`)."""
+    for i in range(N_X):
+        x1[i] = xj[i]
+    for a in range(3):
+        t1[a] = T[a * L + j]
+    if dist is None:  # one type per variant: None, or an Active
+        a_j = None
+    else:
+        a_j = Active(lane_dist[j], dist.n[r], act[j], dist.force[r], dist.height[r],
+                     dist.torque[r])
+    _raw_sample(raw, rec, r, row, k, t, x1, t1, p1, a_j, q1, wa, held, yin, xdot, reading, est)
+
+
 @njit(**_JIT_ENTRY)
-def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out, rec, hw):
+def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out, rec, hw,
+                  raw):
     """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
 
     ``lane_scratch``: None for a lone rollout (L = 1, run ``runs[0]``), else the
@@ -108,6 +129,12 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
     aug = np.zeros(L, dtype=np.bool_)
     if hw is not None:
         mem = _hw_alloc(L, n_u, runs, hw)
+    if raw is not None:
+        reading = np.zeros((L, 6 + n_u))
+        est = np.zeros((L, N_X))
+        yin = np.zeros(2 * N_X + n_u)
+        xdot = np.zeros(N_X)
+        nimu = np.zeros(L, dtype=np.int64)
     n_alive = 0
     for j in range(L):
         r = runs[j]
@@ -125,12 +152,22 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
         alive[j] = True
         n_alive += 1
         _controller_reset(law, row0 + j)
+        if raw is not None:
+            _raw_reset(raw, row0 + j)
         if cmin[j] - plant.cos_fall[r] < 0.0:
             # Already beyond the limit: one controller sample, then stop (as simulate).
             yv = xs[j, :N_Y]
+            if raw is not None:  # at t = 0: zero torque (T), no disturbance (act)
+                _block_imu(raw, rec, dist, L, j, r, row0 + j, nimu[j], 0.0, xs[j], T, pxl[j],
+                           lane_dist, act, x1, t1, q1, mem.zw[j], u_app[j], yin, xdot,
+                           reading[j], est[j])
+                nimu[j] += 1
             if hw is not None and aug[j]:
                 _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
                             hw, mem)
+                if raw is not None:
+                    for i in range(N_Y):
+                        mem.meas[j, i] = est[j, i]
                 yv = mem.meas[j]
             ok = _controller_sample(law, row0 + j, yv, grid.refs[i0], u_ctl[j])
             for i in range(n_u):
@@ -142,6 +179,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                 _record(rec, r, nrows[j], 0.0, xs[j], u_app[j], u_ctl[j], law, row0 + j)
                 if hw is not None and aug[j]:
                     _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+                if raw is not None:
+                    _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
             nrows[j] = 1
             last_t[j] = 0.0
             _stop_lane(L, j, FELL, 0.0, status, t_end, alive, x)
@@ -155,9 +194,17 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                 continue
             r = runs[j]
             yv = xs[j, :N_Y]
+            if raw is not None:  # the IMU samples before the new command acts
+                _block_imu(raw, rec, dist, L, j, r, row0 + j, nimu[j], t_k, xs[j], T, pxl[j],
+                           lane_dist, act, x1, t1, q1, mem.zw[j], u_app[j], yin, xdot,
+                           reading[j], est[j])
+                nimu[j] += 1
             if hw is not None and aug[j]:
                 _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
                             hw, mem)
+                if raw is not None:
+                    for i in range(N_Y):
+                        mem.meas[j, i] = est[j, i]
                 yv = mem.meas[j]
             ok = _controller_sample(law, row0 + j, yv, grid.refs[k], u_ctl[j])
             if not ok:
@@ -165,6 +212,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                     _record(rec, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], law, row0 + j)
                     if hw is not None and aug[j]:
                         _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+                    if raw is not None:
+                        _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
                 nrows[j] += 1
                 last_t[j] = t_k
                 _stop_lane(L, j, FAILED, t_k, status, t_end, alive, x)
@@ -174,6 +223,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                 u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i])
             if hw is not None and aug[j]:
                 _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
+            if raw is not None:
+                _raw_hold(rec, r, nimu[j] - 1, u_app[j])
             for i in range(n_u):
                 umax[j] = max(umax[j], abs(u_app[j, i]))
             for a in range(3):
@@ -185,12 +236,24 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                 _record(rec, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], law, row0 + j)
                 if hw is not None and aug[j]:
                     _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+                if raw is not None:
+                    _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
             nrows[j] += 1
             last_t[j] = t_k
         for g in range(grid.iseg0[k], grid.iseg1[k]):
             if n_alive == 0:
                 break
             s0 = grid.st0[g]
+            if raw is not None and grid.ssample[g] and g != grid.iseg0[k]:
+                # an IMU sample inside the period: the last segment's torques and disturbances
+                for j in range(L):
+                    if alive[j]:
+                        r = runs[j]
+                        _block_imu(raw, rec, dist, L, j, r, row0 + j, nimu[j], s0, xs[j], T,
+                                   pxl[j], lane_dist, act, x1, t1, q1, mem.zw[j], u_app[j], yin,
+                                   xdot, reading[j], est[j])
+                        _raw_hold(rec, r, nimu[j], u_app[j])
+                        nimu[j] += 1
             s1 = grid.st1[g]
             n_sub = grid.sn[g]
             mid = 0.5 * (s0 + s1)
@@ -335,9 +398,13 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                 if hw is not None and aug[j]:
                     _wheel_speeds(xs[j], plant.params[r], plant.wheels[r], mem.true_speeds[j])
                     _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
+                if raw is not None:
+                    _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
             nrows[j] += 1
         if hw is not None and aug[j]:
             hw.n_samples[r] = mem.samples[j]
+        if raw is not None:
+            raw.n_imu[r] = nimu[j]
         out.status[r] = status[j]
         out.t_end[r] = t_end[j]
         for i in range(n_x):
@@ -350,7 +417,7 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
 
 # --------------------------------------------------------------------------- RK45 (per run)
 @njit(**_JIT_ENTRY)
-def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
+def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw):
     """One rollout (run r, law row ``row``) with the error-controlled Dormand-Prince integrator
     (``tol``: an Rk45).
 
@@ -394,10 +461,32 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
     h_hint = -1.0
     stopped = False
     _controller_reset(law, row)
+    if dist is None:  # the last segment's disturbances (none before the first)
+        a_r = None
+    else:
+        none_yet = dist.n[r] < 0  # False, typed as the segments' flag (not a literal)
+        a_r = Active(none_yet, dist.n[r], act, dist.force[r], dist.height[r], dist.torque[r])
+    if raw is not None:
+        _raw_reset(raw, row)
+        reading = np.zeros(6 + n_u)
+        est = np.zeros(N_X)
+        yin = np.zeros(2 * N_X + n_u)
+        xdot = np.zeros(N_X)
+        x1 = np.zeros(N_X)
+        nimu = 0
     if cmin - plant.cos_fall[r] < 0.0:
         yv = y2[0, :N_Y]
+        if raw is not None:  # at t = 0: zero torque, no disturbance
+            for i in range(n_x):
+                x1[i] = y[i]
+            _raw_sample(raw, rec, r, row, nimu, 0.0, x1, T1, px, a_r, qbuf, zw, u_app, yin,
+                        xdot, reading, est)
+            nimu += 1
         if hw is not None and aug:
             _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            if raw is not None:
+                for i in range(N_Y):
+                    mem.meas[0, i] = est[i]
             yv = mem.meas[0]
         ok = _controller_sample(law, row, yv, grid.refs[i0], u_ctl)
         for i in range(n_u):
@@ -408,6 +497,8 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
             _record(rec, r, 0, 0.0, y, u_app, u_ctl, law, row)
             if hw is not None and aug:
                 _hw_record(rec, r, 0, 0, zw, mem.true_speeds[0], mem)
+            if raw is not None:
+                _raw_record(rec, r, 0, raw, row, reading, est)
         nrows = 1
         last_t = 0.0
         status = FELL
@@ -418,8 +509,17 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
             break
         t_k = grid.it0[k]
         yv = y2[0, :N_Y]
+        if raw is not None:  # the IMU samples before the new command acts
+            for i in range(n_x):
+                x1[i] = y[i]
+            _raw_sample(raw, rec, r, row, nimu, t_k, x1, T1, px, a_r, qbuf, zw, u_app, yin,
+                        xdot, reading, est)
+            nimu += 1
         if hw is not None and aug:
             _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            if raw is not None:
+                for i in range(N_Y):
+                    mem.meas[0, i] = est[i]
             yv = mem.meas[0]
         ok = _controller_sample(law, row, yv, grid.refs[k], u_ctl)
         if not ok:
@@ -427,6 +527,8 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
                 _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
                 if hw is not None and aug:
                     _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+                if raw is not None:
+                    _raw_record(rec, r, nrows, raw, row, reading, est)
             nrows += 1
             last_t = t_k
             status = FAILED
@@ -436,12 +538,16 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
             u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i])
         if hw is not None and aug:
             _hw_apply(0, r, u_ctl, u_app, hw, mem)
+        if raw is not None:
+            _raw_hold(rec, r, nimu - 1, u_app)
         for i in range(n_u):
             umax = max(umax, abs(u_app[i]))
         if rec.on:
             _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
             if hw is not None and aug:
                 _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+            if raw is not None:
+                _raw_record(rec, r, nrows, raw, row, reading, est)
         nrows += 1
         last_t = t_k
         for a in range(3):
@@ -452,6 +558,14 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
         for g in range(grid.iseg0[k], grid.iseg1[k]):
             s0 = grid.st0[g]
             s1 = grid.st1[g]
+            if raw is not None and grid.ssample[g] and g != grid.iseg0[k]:
+                # an IMU sample inside the period: the last segment's torques and disturbances
+                for i in range(n_x):
+                    x1[i] = y[i]
+                _raw_sample(raw, rec, r, row, nimu, s0, x1, T1, px, a_r, qbuf, zw, u_app, yin,
+                            xdot, reading, est)
+                _raw_hold(rec, r, nimu, u_app)
+                nimu += 1
             mid = 0.5 * (s0 + s1)
             for m in range(N_Q):
                 qbuf[m] = 0.0
@@ -481,9 +595,13 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw):
             if hw is not None and aug:
                 _wheel_speeds(y, plant.params[r], plant.wheels[r], mem.true_speeds[0])
                 _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+            if raw is not None:
+                _raw_record(rec, r, nrows, raw, row, reading, est)
         nrows += 1
     if hw is not None and aug:
         hw.n_samples[r] = mem.samples[0]
+    if raw is not None:
+        raw.n_imu[r] = nimu
     out.status[r] = status
     out.t_end[r] = t_end
     for i in range(n_x):
