@@ -192,18 +192,23 @@ def test_grid_cuts_each_period_at_the_imu_samples():
     assert np.array_equal(a.st0, b.st0) and np.array_equal(a.sn, b.sn)
 
 
-def test_scenario_backends_auto_falls_back_and_fast_says_why():
-    # a 3D scenario with an LQR, which the compiled loop would run without the raw sensors
+def test_scenario_backends_auto_runs_raw_sensors_compiled_and_falls_back_off_the_3d_model():
+    # a 3D scenario with an LQR and raw sensors: the compiled loop runs it (issue 11's compiled
+    # raw path, tests/test_fastsim_estimators.py); the same on the planar model falls back and
+    # 'fast' says why in one line
+    pytest.importorskip("numba")
     sc = parse_scenario({"name": "raw", "robot": "pham-ball-segway", "model": "3d",
                          "controller": {"kind": "lqr"}, "sample_time": 0.01, "duration": 0.1,
                          "imu": {}, "estimator": {}})
-    choice = choose_backend(sc, "auto")
-    assert choice.name == "reference" and "imu:" in choice.note and "yet" in choice.note
+    assert choose_backend(sc, "auto").name == "fast"
+    planar = replace(sc, model="planar")
+    choice = choose_backend(planar, "auto")
+    assert choice.name == "reference" and "3d model" in choice.note
     with pytest.raises(BallbotInputError) as info:
-        choose_backend(sc, "fast")
+        choose_backend(planar, "fast")
     msg = str(info.value)
-    assert "'fast' cannot run" in msg and "compiled loop yet" in msg and "\n" not in msg
-    assert choose_backend(replace(sc, imu=None, estimator=None), "reference").name == "reference"
+    assert "'fast' cannot run" in msg and "3d model" in msg and "\n" not in msg
+    assert choose_backend(sc, "reference").name == "reference"
 
 
 def test_simulate_refuses_half_a_raw_path():

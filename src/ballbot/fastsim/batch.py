@@ -885,12 +885,16 @@ class FastPlan:
     key : tuple
         What the scenarios of one batch share: model structure, sample period, duration,
         reference, fall limit, torque limit, integrator, and the controller's law with the
-        shapes of its records (for Lotfiani's controllers: the internal model's structure).
+        shapes of its records (for Lotfiani's controllers: the internal model's structure),
+        and the estimator's kind (None: no raw sensors).
+    raw : RawLaws or None
+        The kernel's raw-path block (estimator and raw reading laws), with raw sensors.
     """
 
     plant: Any
     controller: LinearController | LotfianiForm
     key: tuple[Any, ...]
+    raw: Any = None
 
     @property
     def integrator(self) -> str:
@@ -903,7 +907,7 @@ class FastPlan:
         from ballbot.fastsim.compiled import kernel_compiled
 
         law = controller_law(self.controller)[0]
-        return kernel_compiled(self.plant.options, law, self.integrator)
+        return kernel_compiled(self.plant.options, law, self.integrator, raw=self.raw)
 
 
 def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
@@ -913,7 +917,7 @@ def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
     (:func:`sweep_backend`) and ``ballbot simulate`` (:mod:`ballbot.backends`) both ask it.
     It runs scenarios on the 3D model whose controller has a linear form or is Lotfiani's CTM
     or SMC, whose integrator is ``rk4`` or ``rk45`` and which have no actuator model (sensor
-    models and delays are in the compiled loop).
+    models, delays, and raw sensors with an estimator are in the compiled loop).
 
     Parameters
     ----------
@@ -943,9 +947,6 @@ def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
         # motor drivers (electrical dynamics, voltage and current limits, backlash) are only
         # in the reference simulator
         raise NotCompiled("motor drivers (the actuators: section) run only in the Python loop")
-    if getattr(scenario, "imu", None) is not None:
-        raise NotCompiled("raw sensors and an estimator (the imu: and estimator: sections) do "
-                          "not run in the compiled loop yet")
     controller = scenario_controller(design)
     try:
         lti = fast_controller(controller)
@@ -953,17 +954,34 @@ def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
         raise NotCompiled(" ".join(str(exc).split())) from None
     plant = make_plant(scenario.robot, scenario.model)
     law = controller_law(lti)[0]
+    raw = _raw_block(scenario, plant, lti.dt)
     key = (plant.options, lti.dt, scenario.duration, repr(scenario.reference),
            scenario.fall_tilt, effective_torque_limit(scenario), scenario.integrator, law.name,
-           law.digest, law.shapes())
-    return FastPlan(plant=plant, controller=lti, key=key)
+           law.digest, law.shapes(), None if raw is None else raw.digest)
+    return FastPlan(plant=plant, controller=lti, key=key, raw=raw)
+
+
+def _raw_block(scenario: Any, plant: Any, dt: float) -> Any:
+    """The kernel's raw-path block of a scenario with raw sensors (None without)."""
+    from ballbot.estimators import estimator_definition
+    from ballbot.fastsim.compiled import raw_laws
+    from ballbot.imu import reading_definition
+
+    imu = getattr(scenario, "imu", None)
+    if imu is None:
+        return None
+    n = len(plant.inputs)
+    m = imu.samples_per_period(dt)
+    return raw_laws(estimator_definition(scenario.estimator.kind, n, dt / m),
+                    reading_definition(n))
 
 
 def simulate_planned(plans: Sequence[FastPlan], scenarios: Sequence[Any]) -> BatchResult:
     """Simulate scenarios that share a plan key (:attr:`FastPlan.key`) as one recorded batch.
 
-    Each scenario keeps its own initial state, robot, controller, disturbances, sensors, delay
-    and seed; the rest is the key's. RK4 takes 15 steps per sample, as the reference simulator.
+    Each scenario keeps its own initial state, robot, controller, disturbances, sensors (or raw
+    sensors and estimator), delay and seed; the rest is the key's. RK4 takes 15 steps per
+    sample, as the reference simulator.
     """
     first, s0 = plans[0], scenarios[0]
     key = first.key
@@ -974,7 +992,9 @@ def simulate_planned(plans: Sequence[FastPlan], scenarios: Sequence[Any]) -> Bat
         torque_limit=key[5], fall_tilt=key[4], integrator=key[6],
         rk4_substeps=15 if key[6] == "rk4" else None,
         sensors=[s.sensors for s in scenarios], delay_steps=[s.delay_steps for s in scenarios],
-        seed=[s.seed for s in scenarios], record=True, parallel=len(scenarios) > 1)
+        seed=[s.seed for s in scenarios], imu=[getattr(s, "imu", None) for s in scenarios],
+        estimator=[getattr(s, "estimator", None) for s in scenarios], record=True,
+        parallel=len(scenarios) > 1)
 
 
 def simulate_scenario_fast(scenario: Any, design: Any = None,

@@ -1,0 +1,139 @@
+"""Raw IMU and estimators in the compiled loop (ballbot.fastsim) against the reference loop.
+
+The compiled loop prints the raw reading's law (ballbot.imu.reading_definition) and the
+estimator's (ballbot.estimators) from their one definitions, samples them on the reference's
+grid (ballbot.simulation.grid, ``imu_samples = m``) in the reference's order and draws the
+IMU's noise beforehand as ``rng.standard_normal((K, 12))``, so the runs agree to rounding:
+the same bar as the sensor models (tests/test_fastsim_sensors.py): states 1e-12 with RK4,
+torques 1e-10, recorded signals and IMU samples 1e-12 (relative or absolute). What differs is
+the plant's derivative (numpy in Plant.dynamics against the kernel's printed sums) and libm
+against Python's math in the same law text; measured: states 4e-16, readings 2e-15 m/s^2,
+torques 5e-14 N m over 1.2 s with a push, noise, a delay and m = 3. With RK45 the assertion is
+1e-8 on the states (a step decision may differ at the last bit; observed 1e-15). Batch
+against single runs: bitwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from ballbot.backends import choose_backend  # noqa: E402
+from ballbot.fastsim import simulate_batch, simulate_fast  # noqa: E402
+from ballbot.fastsim.batch import simulate_scenario_fast  # noqa: E402
+from ballbot.models.threed import Ballbot3D  # noqa: E402
+from ballbot.scenarios import load_scenario, run_scenario, scenario_controller  # noqa: E402
+from ballbot.simulation import ForceImpulse, simulate  # noqa: E402
+
+PUSH = (ForceImpulse(start=0.5025, duration=0.1, force=(20.0, -30.0, 0.0), height=0.38),)
+"""A push that starts between two IMU samples (m = 3 at 15 ms: every 5 ms)."""
+
+
+def _scenario(name, *, kind=None, m=1, duration=1.2, push=False, delay=1):
+    """A built-in raw-IMU scenario on the 3D model, shortened, with m IMU samples per period,
+    the estimator ``kind`` (default: the file's), a push and a computation delay, and without
+    motor drivers (the station-keeping file has them; the compiled loop has none)."""
+    sc = load_scenario(name)
+    imu = replace(sc.imu, imu=replace(sc.imu.imu, sample_time=sc.sample_time / m))
+    est = sc.estimator if kind is None else sc.estimator.with_changes(kind=kind)
+    return replace(sc, model="3d", duration=duration, imu=imu, estimator=est, delay_steps=delay,
+                   disturbances=PUSH if push else (), actuators=None)
+
+
+def _assert_agree(fast, ref, states=1e-12):
+    assert (fast.status, fast.t_end) == (ref.status, pytest.approx(ref.t_end, abs=1e-12))
+    np.testing.assert_array_equal(fast.time[:-1], ref.time[:-1])
+    np.testing.assert_allclose(fast.states, ref.states, rtol=0.0, atol=states)
+    np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-10)
+    # the reference's signals (controller, hardware, raw readings, estimate errors, est_*), in
+    # its order
+    assert list(fast.signals) == list(ref.signals)
+    assert {"gyro_x", "acc_z", "enc_1", "phi_est_err", "est_accel_used"} <= set(fast.signals)
+    scale = 1.0 if states <= 1e-12 else 1e4
+    for name, values in fast.signals.items():
+        np.testing.assert_allclose(values, ref.signals[name], rtol=1e-12 * scale,
+                                   atol=1e-12 * scale, err_msg=name)
+    assert list(fast.imu_samples) == list(ref.imu_samples)
+    for name, values in fast.imu_samples.items():
+        np.testing.assert_allclose(values, ref.imu_samples[name], rtol=1e-12 * scale,
+                                   atol=1e-12 * scale, err_msg=name)
+    for key in ("imu", "estimator", "imu_samples_per_period", "sensors", "delay_steps", "seed"):
+        assert fast.settings[key] == ref.settings[key], key
+
+
+CASES = [
+    # scenario, estimator kind, IMU samples per period, integrator, push
+    ("pham-balance-raw-imu", "ekf", 1, "rk4", False),
+    ("pham-impulse-raw-imu", "complementary", 3, "rk4", True),
+    ("pham-exp-station-keeping-raw-imu", "ekf", 3, "rk45", True),
+    ("pham-impulse-raw-imu", "complementary", 1, "rk45", True),
+]
+
+
+@pytest.mark.parametrize(("name", "kind", "m", "integrator", "push"), CASES)
+def test_builtin_raw_imu_scenarios_equal_reference(name, kind, m, integrator, push):
+    sc = replace(_scenario(name, kind=kind, m=m, push=push), integrator=integrator)
+    assert sc.imu.is_stochastic and sc.imu.encoder_counts_per_rev > 0
+    fast, ref = simulate_scenario_fast(sc), run_scenario(sc)
+    assert ref.status == "ok"
+    _assert_agree(fast, ref, states=1e-12 if integrator == "rk4" else 1e-8)
+    # the raw path is there: m samples per period, the controller saw the estimate
+    assert len(fast.imu_samples["t"]) == m * (len(fast.time) - 1)
+    np.testing.assert_array_equal(fast.signals["phi_meas"][:-1] - fast.states[:-1, 2],
+                                  fast.signals["phi_est_err"][:-1])
+    assert np.max(np.abs(fast.signals["phi_est_err"])) > 0.0
+
+
+def test_batch_equals_single_runs_bitwise_and_generators_end_where_the_reference_leaves_them():
+    sc = _scenario("pham-exp-station-keeping-raw-imu", m=3, duration=0.6, push=True)
+    plant = Ballbot3D(sc.robot)
+    ctrl = scenario_controller(sc)
+    n = 17  # one block of 16 lanes and a lone run
+    x0 = np.tile(sc.x0, (n, 1))
+    x0[:, 2] += np.linspace(-0.01, 0.01, n)
+    kw = dict(t_final=sc.duration, disturbances=sc.disturbances, torque_limit=8.0,
+              integrator="rk4", rk4_substeps=15, imu=sc.imu, estimator=sc.estimator,
+              delay_steps=1)
+    batch = simulate_batch(plant, ctrl, x0=x0, seed=list(range(n)), record=True, **kw)
+    for i in (0, 7, 16):
+        one = simulate_fast(plant, ctrl, x0=x0[i], seed=i, **kw)
+        got = batch.result(i)
+        np.testing.assert_array_equal(got.states, one.states)
+        for name, values in one.signals.items():
+            np.testing.assert_array_equal(got.signals[name], values, err_msg=name)
+        for name, values in one.imu_samples.items():
+            np.testing.assert_array_equal(got.imu_samples[name], values, err_msg=name)
+    # a Generator as the seed: left where the reference leaves it (its draws for the samples)
+    g_fast, g_ref = np.random.default_rng(3), np.random.default_rng(3)
+    simulate_fast(plant, ctrl, x0=sc.x0, seed=g_fast, **kw)
+    simulate(plant, ctrl, x0=sc.x0, seed=g_ref, **kw)
+    assert g_fast.standard_normal() == g_ref.standard_normal()
+
+
+def test_backend_auto_runs_raw_imu_scenarios_compiled():
+    # a 3D raw-IMU scenario runs in the compiled loop now; the planar files and the station
+    # keeping with its motor drivers still fall back, saying why
+    sc = load_scenario("pham-exp-station-keeping-raw-imu")
+    assert choose_backend(replace(sc, actuators=None), "auto").name == "fast"
+    motors = choose_backend(sc, "auto")
+    assert motors.name == "reference" and "motor drivers" in motors.note
+    planar = choose_backend(load_scenario("pham-balance-raw-imu"), "auto")
+    assert planar.name == "reference" and "3d" in planar.note
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["ekf", "complementary"])
+@pytest.mark.parametrize("name", ["pham-balance-raw-imu", "pham-impulse-raw-imu",
+                                  "pham-exp-station-keeping-raw-imu"])
+def test_full_length_raw_imu_scenarios_equal_reference(name, kind):
+    # the files' durations, pushes and IMU rate on the 3D model (their integrator, RK45), no
+    # motor drivers
+    sc = load_scenario(name)
+    sc = replace(sc, model="3d", estimator=sc.estimator.with_changes(kind=kind), actuators=None)
+    fast, ref = simulate_scenario_fast(sc), run_scenario(sc)
+    assert ref.status == "ok"
+    _assert_agree(fast, ref, states=1e-8)
