@@ -15,6 +15,7 @@ against single runs: bitwise.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -137,3 +138,44 @@ def test_full_length_raw_imu_scenarios_equal_reference(name, kind):
     fast, ref = simulate_scenario_fast(sc), run_scenario(sc)
     assert ref.status == "ok"
     _assert_agree(fast, ref, states=1e-8)
+
+
+RAW_SCENARIO = {
+    "name": "raw-lqr", "robot": "pham-ball-segway", "model": "3d",
+    "controller": {"kind": "lqr"}, "sample_time": 0.01, "duration": 0.5,
+    "simulation": {"integrator": "rk4"},
+    "initial_state": {"phi_deg": 2.0, "theta_deg": -1.0},
+    "imu": {"seed": 4, "sample_time": 0.005, "position": [0.0, 0.0, 0.4],
+            "gyro": {"noise_density_deg_per_s_per_sqrt_hz": 0.01},
+            "accelerometer": {"noise_density": 0.002}},
+    "estimator": {"kind": "complementary"},
+}
+
+
+def test_sweep_over_a_raw_imu_scenario_gives_the_same_rows_with_both_backends(tmp_path):
+    # as tests/test_sweep.py for the sensor model: the fast backend's rows equal the
+    # reference's to 1e-9 relative (here they run the compiled raw path: asserted first)
+    import yaml
+
+    from ballbot.fastsim.batch import fast_plan
+    from ballbot.sweep import evaluate_runs, parse_sweep
+
+    path = tmp_path / "raw.yaml"
+    path.write_text(yaml.safe_dump(RAW_SCENARIO))
+    spec = parse_sweep({"scenario": str(path), "runs": 3, "seed": 2,
+                        "vary": {"robot.body.mass": {"percent": 10}}})
+    fast_plan(spec.case(0).scenario)  # the compiled loop runs these cases (no NotCompiled)
+    fast = evaluate_runs(spec, range(spec.n_runs), backend="fast")
+    ref = evaluate_runs(spec, range(spec.n_runs), backend="reference")
+    assert [r["status"] for r in ref] == ["ok"] * spec.n_runs
+    for a, b in zip(fast, ref, strict=True):
+        assert a.keys() == b.keys()
+        for key, x in a.items():
+            if key == "wall_s":
+                continue
+            y = b[key]
+            if isinstance(x, float) and isinstance(y, float):
+                assert (math.isnan(x) and math.isnan(y)) or math.isclose(
+                    x, y, rel_tol=1e-9, abs_tol=1e-12), key
+            else:
+                assert x == y, key
