@@ -20,6 +20,9 @@ controller law, in this order:
   :mod:`ballbot.controllers.laws.lti`), its records' fields, and the names the loops
   call (``law_reset``, ``law_step``, ``law_signals_out``). Which controller a kernel runs is
   which law the generator puts here: one kernel module per law, no branch in the loops;
+* the raw path's block (:func:`raw_laws`): with raw sensors, the estimator's law and the raw
+  reading's, printed the same way (``est_*``, ``imu_*``; one kernel module per controller law
+  and estimator kind), else stubs of those names that no loop compiles;
 * the other parts of :mod:`ballbot.fastsim.kernel` (integrators, crossing search, hardware, the
   controller sample, the loops), as they are written.
 
