@@ -179,3 +179,47 @@ def test_sweep_over_a_raw_imu_scenario_gives_the_same_rows_with_both_backends(tm
                     x, y, rel_tol=1e-9, abs_tol=1e-12), key
             else:
                 assert x == y, key
+
+
+def test_sweep_varies_the_estimators_tuning_and_gives_each_sample_its_imu_noise(tmp_path):
+    # estimator.KEY paths (docs/sweep-file.md): the run's estimator gets the drawn value in
+    # SI, every other field keeps its bits; a raw IMU gets a noise seed per sample, as the
+    # sensor model does.
+    import yaml
+
+    from ballbot.errors import BallbotInputError
+    from ballbot.sweep import parse_sweep
+
+    path = tmp_path / "raw.yaml"
+    path.write_text(yaml.safe_dump(RAW_SCENARIO))
+    spec = parse_sweep({"scenario": str(path), "runs": 4, "seed": 2,
+                        "vary": {"estimator.time_constant": {"grid": [0.5, 2.0, 4]},
+                                 "estimator.gyro_bias_deg_per_s[1]": {"uniform": [-1, 1]}}})
+    base = spec.base.estimator
+    cases = [spec.case(k) for k in range(spec.n_runs)]
+    assert [c.scenario.estimator.time_constant for c in cases] == [0.5, 1.0, 1.5, 2.0]
+    for c in cases:
+        est = c.scenario.estimator
+        drawn = c.values["estimator.gyro_bias_deg_per_s[1]"]
+        assert -1.0 <= drawn <= 1.0
+        assert est.gyro_bias == (base.gyro_bias[0], math.radians(drawn), base.gyro_bias[2])
+        assert est.compensate_ball == base.compensate_ball and est.kind == "complementary"
+    seeds = [c.scenario.seed for c in cases]
+    assert len(set(seeds)) == 4 and seeds == [c.values["sensors.seed"] for c in cases]
+    # a key of another kind, and a bad value, each get their one line
+    with pytest.raises(BallbotInputError, match="accel_noise.*allowed: .*time_constant"):
+        parse_sweep({"scenario": str(path), "runs": 2, "seed": 2,
+                     "vary": {"estimator.accel_noise": {"uniform": [1, 2]}}})
+    with pytest.raises(BallbotInputError, match="time_constant = -5.0 is not allowed"):
+        parse_sweep({"scenario": str(path), "runs": 1, "seed": 2,
+                     "vary": {"estimator.time_constant": {"normal": [-5.0, 0.01]}}})
+    # a draw beyond the section's rules makes an invalid run, not an error
+    wide = parse_sweep({"scenario": str(path), "runs": 10, "seed": 2,
+                        "vary": {"estimator.time_constant": {"normal": [0.1, 1.0]}}})
+    wide_cases = [wide.case(k) for k in range(10)]
+    invalid = [c for c in wide_cases if c.scenario is None]
+    assert invalid and all("time_constant" in c.invalid for c in invalid)
+    assert all(c.scenario.estimator.time_constant >= 0.0 for c in wide_cases if c.scenario)
+    # the drawn tuning is the one the run uses: two time constants, two trajectories
+    runs = [run_scenario(c.scenario) for c in cases[:2]]
+    assert not np.array_equal(runs[0].signal("phi_meas"), runs[1].signal("phi_meas"))

@@ -7,12 +7,27 @@ EstimatorSpec`). Each kind reads its own keys; another kind's key is an unknown 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from ballbot.estimators.definition import ESTIMATOR_KINDS, EstimatorSpec
 from ballbot.yamlfields import Fields
 
 _DEG = math.pi / 180.0
 _BASE = EstimatorSpec()
+
+#: The section's numeric keys and the :class:`EstimatorSpec` field each sets (what a sweep
+#: can vary: ``estimator.KEY[i]``, in the key's unit).
+NUMERIC_KEYS: dict[str, str] = {
+    "accel_gate": "accel_gate",
+    "velocity_time_constant": "velocity_time_constant",
+    "gyro_bias_deg_per_s": "gyro_bias",
+    "time_constant": "time_constant",
+    "gyro_noise_density_deg_per_s_per_sqrt_hz": "gyro_noise",
+    "gyro_bias_walk_deg_per_s2_per_sqrt_hz": "bias_walk",
+    "accel_noise": "accel_noise",
+    "attitude_std_deg": "attitude_std",
+    "bias_std_deg_per_s": "bias_std",
+}
 
 
 def parse_estimator(f: Fields) -> EstimatorSpec:
@@ -61,6 +76,34 @@ def parse_estimator(f: Fields) -> EstimatorSpec:
         )
     f.finish()
     return EstimatorSpec(**values)
+
+
+def estimator_section(spec: EstimatorSpec) -> dict[str, Any]:
+    """The ``estimator:`` section that :func:`parse_estimator` reads back as ``spec``.
+
+    The keys of ``spec.kind`` only, in the file's units (degrees where the key says so);
+    what sweeps change and re-validate through :func:`parse_estimator`.
+    """
+    out: dict[str, Any] = {"kind": spec.kind}
+    if spec.initial_attitude is not None:
+        out["initial_attitude"] = {f"{n}_deg": v / _DEG for n, v in
+                                   zip(("phi", "theta", "psi"), spec.initial_attitude,
+                                       strict=True)}
+    if math.isfinite(spec.accel_gate):
+        out["accel_gate"] = spec.accel_gate
+    out.update(compensate_rotation=spec.compensate_rotation,
+               compensate_ball=spec.compensate_ball,
+               velocity_time_constant=spec.velocity_time_constant,
+               gyro_bias_deg_per_s=[v / _DEG for v in spec.gyro_bias])
+    if spec.kind == "complementary":
+        out["time_constant"] = spec.time_constant
+    else:
+        out.update(gyro_noise_density_deg_per_s_per_sqrt_hz=spec.gyro_noise / _DEG,
+                   gyro_bias_walk_deg_per_s2_per_sqrt_hz=spec.bias_walk / _DEG,
+                   accel_noise=spec.accel_noise,
+                   attitude_std_deg=[v / _DEG for v in spec.attitude_std],
+                   bias_std_deg_per_s=spec.bias_std / _DEG)
+    return out
 
 
 def _initial_attitude(f: Fields) -> tuple[float, float, float] | None:

@@ -98,7 +98,7 @@ _ANGLES = ("phi", "theta", "psi")
 _TILT_KEYS = ("tilt_deg", "tilt_direction_deg")
 _SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 _PATHS_HELP = ("a path robot.SECTION.FIELD[i], initial_state.NAME, disturbances[k].FIELD[i], "
-               "controller.params.KEY[i], " + ", ".join(_TOP_PATHS))
+               "controller.params.KEY[i], estimator.KEY[i], " + ", ".join(_TOP_PATHS))
 
 
 # --------------------------------------------------------------------------- metrics
@@ -412,7 +412,25 @@ def resolve_target(path: str, scenario: Scenario) -> Target:
             and parts[1] == ("params", None)):
         key, idx = parts[2]
         return Target(path, "controller", (key,), index=idx)
+    if head == "estimator" and head_index is None and len(parts) == 2:
+        return _estimator_target(path, parts[1], scenario)
     raise BallbotInputError(f"not a known path ({_PATHS_HELP})")
+
+
+def _estimator_target(path: str, part: tuple[str, int | None], scenario: Scenario) -> Target:
+    """``estimator.KEY[i]``: a numeric key of the base scenario's ``estimator:`` section, in
+    the file's unit (validated per run by the section's own parser)."""
+    from ballbot.estimators.spec import NUMERIC_KEYS, estimator_section
+
+    if getattr(scenario, "estimator", None) is None:
+        raise BallbotInputError("the base scenario has no estimator: section")
+    section = estimator_section(scenario.estimator)
+    allowed = [k for k in NUMERIC_KEYS if k in section or k == "accel_gate"]
+    key, idx = part
+    if key not in allowed:
+        raise BallbotInputError(f"not a numeric key of the {scenario.estimator.kind} "
+                                f"estimator (allowed: {', '.join(allowed)})")
+    return _sized(Target(path, "estimator", (key,)), section.get(key, math.inf), idx)
 
 
 def _sized(target: Target, value: Any, idx: int | None) -> Target:
@@ -468,6 +486,7 @@ class _Draft:
     tilt: dict[str, float] = field(default_factory=dict)
     disturbances: dict[int, dict[str, Any]] = field(default_factory=dict)
     params: dict[str, Any] | None = None
+    estimator: dict[str, Any] = field(default_factory=dict)
     top: dict[str, Any] = field(default_factory=dict)
 
 
@@ -520,6 +539,15 @@ def _put(draft: _Draft, target: Target, value: Any, scenario: Scenario) -> None:
             current = list(current)
             current[target.index] = si
             draft.params[key] = current
+    elif target.kind == "estimator":
+        from ballbot.estimators.spec import estimator_section
+
+        key = target.keys[0]
+        current = draft.estimator.get(key)
+        if current is None:
+            current = estimator_section(scenario.estimator).get(key, math.inf)
+        value = _with_element(current, target.index, si)
+        draft.estimator[key] = list(value) if isinstance(value, tuple) else value
     else:
         draft.top[target.keys[0]] = si
 
@@ -573,6 +601,8 @@ def _finish(draft: _Draft, scenario: Scenario, source: str) -> Scenario:
     if draft.params is not None:
         parse_params(scenario.controller, scenario.robot, draft.params, source)
         changes["controller_params"] = draft.params
+    if draft.estimator:
+        changes["estimator"] = _estimator_with(scenario.estimator, draft.estimator, source)
     for path, value in draft.top.items():
         if path == "duration":
             if not (math.isfinite(value) and 0.0 < value <= 1e5):
@@ -595,6 +625,17 @@ def _finish(draft: _Draft, scenario: Scenario, source: str) -> Scenario:
                                         f"angle in (0, 89] deg is required")
             changes["fall_tilt"] = math.radians(value)
     return replace(scenario, **changes) if changes else scenario
+
+
+def _estimator_with(spec: Any, values: dict[str, Any], source: str) -> Any:
+    """``spec`` with the section keys ``values`` changed, validated by the section's parser;
+    the fields not changed keep their bits (no round trip through degrees)."""
+    from ballbot.estimators.spec import NUMERIC_KEYS, estimator_section, parse_estimator
+    from ballbot.yamlfields import Fields
+
+    section = estimator_section(spec) | values
+    parsed = parse_estimator(Fields(source, section, "estimator"))
+    return replace(spec, **{NUMERIC_KEYS[k]: getattr(parsed, NUMERIC_KEYS[k]) for k in values})
 
 
 def check_robot(robot: RobotParams, source: str) -> None:
@@ -743,9 +784,10 @@ class SweepSpec:
     @property
     def has_sensor_noise(self) -> bool:
         """Whether runs get their own sensor-noise seed (a base scenario with a sensor model
-        and ``noise_seed: per-sample``)."""
+        or a raw IMU, and ``noise_seed: per-sample``)."""
         return (self.noise_seed == "per-sample"
-                and getattr(self.base, "sensors", None) is not None)
+                and (getattr(self.base, "sensors", None) is not None
+                     or getattr(self.base, "imu", None) is not None))
 
     def noise_seed_of(self, sample: int) -> int:
         """The sensor-noise seed of a sample: the first 32-bit word of
@@ -913,7 +955,8 @@ class SweepSpec:
             "vary": {p.target.path: _dist_dict(p.distribution) for p in self.parameters},
             "grid_shape": list(self.grid_shape), "metrics": list(self.metrics),
             "success": {"status": "ok", "max": dict(self.success)},
-            "noise_seed": self.noise_seed if getattr(self.base, "sensors", None) is not None
+            "noise_seed": self.noise_seed if (getattr(self.base, "sensors", None) is not None
+                                              or getattr(self.base, "imu", None) is not None)
             else None,
             "spec_hash": self.spec_hash,
         }
