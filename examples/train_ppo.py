@@ -7,9 +7,12 @@
 The policy's action is added to Pham's double-loop controller's torques (residual mode, as
 learning work on real ballbots does); observations are what the robot measures. The vector env
 is the compiled batch (:class:`ballbot.envs.vector.BallbotVectorEnv`) behind
-stable-baselines3's VecEnv interface. Writes ``OUT/learning_curve.png`` (mean episode return
-per rollout), ``OUT/model.zip`` and prints the success rate of 100 seeded evaluation episodes
-(no fall over the episode).
+stable-baselines3's VecEnv interface. ``--direct``: the action is the wheel torques alone (no
+base controller: PPO must learn to balance). Writes ``OUT/learning_curve.png`` (mean episode
+return per rollout), ``OUT/summary.json``, ``OUT/model.zip`` and prints the success rate of 100
+seeded evaluation episodes (no fall over the episode) and, for comparison, that of the zero
+action on the same seeds. torch runs on ``--torch-threads`` CPU threads (default 1).
+Measured runs: docs/environments.md.
 """
 
 from __future__ import annotations
@@ -26,7 +29,20 @@ def main() -> int:
     ap.add_argument("--envs", type=int, default=16)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("ppo-balance"))
+    ap.add_argument("--torch-threads", type=int, default=1,
+                    help="torch's CPU threads (1 on a shared machine)")
+    ap.add_argument("--eval-episodes", type=int, default=100)
+    ap.add_argument("--direct", action="store_true",
+                    help="the action is the wheel torques alone (no base controller)")
     args = ap.parse_args()
+
+    import json
+    import time
+
+    import torch
+
+    torch.set_num_threads(args.torch_threads)
+    t_start = time.perf_counter()
 
     import matplotlib
 
@@ -39,7 +55,7 @@ def main() -> int:
     from ballbot.envs import BallbotEnv
     from ballbot.envs.vector import BallbotVectorEnv
 
-    options = dict(residual=True, episode_seconds=10.0)
+    options = dict(residual=not args.direct, episode_seconds=10.0)
 
     class SB3Vec(VecEnv):
         """stable-baselines3's VecEnv over the compiled vector env (SB3 resets in the same
@@ -110,27 +126,52 @@ def main() -> int:
     model = PPO("MlpPolicy", venv, seed=args.seed, n_steps=256, batch_size=1024, verbose=0)
     curve = Curve()
     model.learn(total_timesteps=args.steps, callback=curve)
+    t_train = time.perf_counter() - t_start
     args.out.mkdir(parents=True, exist_ok=True)
     model.save(args.out / "model.zip")
     if curve.points:
         s, ret = zip(*curve.points, strict=True)
-        plt.plot(s, ret)
-        plt.xlabel("env-steps")
-        plt.ylabel("mean episode return")
-        plt.title("PPO residual on ballbot/Balance-v0")
-        plt.savefig(args.out / "learning_curve.png", dpi=120)
+        fig, ax = plt.subplots(figsize=(5.0, 3.0))
+        ax.plot(s, ret)
+        ax.set_xlabel("env-steps")
+        ax.set_ylabel("mean episode return")
+        mode = "direct torques" if args.direct else "residual"
+        ax.set_title(f"PPO ({mode}) on ballbot/Balance-v0", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(args.out / "learning_curve.png", dpi=80)
     venv.training = False
     env = BallbotEnv("balance", **options)
-    wins = 0
-    for seed in range(100):
-        obs, _ = env.reset(seed=10_000 + seed)
-        done = False
-        while not done:
-            a, _ = model.predict(venv.normalize_obs(obs[None]), deterministic=True)
-            obs, _, term, trunc, info = env.step(a[0])
-            done = term or trunc
-        wins += info["success"]
-    print(f"success rate over 100 seeded episodes: {wins}%")
+
+    def evaluate(policy) -> tuple[int, float]:
+        """Episodes balanced (no fall to the end) and mean return over the seeded episodes."""
+        wins, total = 0, 0.0
+        for seed in range(args.eval_episodes):
+            obs, _ = env.reset(seed=10_000 + seed)
+            done = False
+            while not done:
+                obs, r, term, trunc, info = env.step(policy(obs))
+                total += r
+                done = term or trunc
+            wins += info["success"]
+        return wins, total / args.eval_episodes
+
+    def ppo(obs):
+        return model.predict(venv.normalize_obs(obs[None]), deterministic=True)[0][0]
+
+    wins, mean_return = evaluate(ppo)
+    # zero action: the base controller alone (residual), no torque at all (direct)
+    base_wins, base_return = evaluate(lambda obs: np.zeros(3))
+    summary = {"steps": args.steps, "direct": args.direct, "envs": args.envs, "seed": args.seed,
+               "train_wall_s": round(t_train, 1),
+               "total_wall_s": round(time.perf_counter() - t_start, 1),
+               "eval_episodes": args.eval_episodes, "ppo_success": int(wins),
+               "ppo_mean_return": mean_return, "base_success": int(base_wins),
+               "base_mean_return": base_return, "curve": curve.points}
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
+    n = args.eval_episodes
+    print(f"PPO residual: {wins}/{n} seeded episodes balanced, mean return {mean_return:.2f}")
+    print(f"zero action: {base_wins}/{n}, mean return {base_return:.2f}")
+    print(f"training wall time {t_train:.0f} s")
     return 0
 
 
