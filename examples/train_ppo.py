@@ -77,6 +77,7 @@ def main() -> int:
         def step_wait(self):
             core = self.env.core
             obs, r, term, trunc, _ = core.step(self._actions)
+            obs, r = obs.copy(), r.copy()  # the core's arrays: the next step overwrites them
             done = term | trunc
             infos = [{} for _ in range(self.num_envs)]
             for i in np.flatnonzero(done):

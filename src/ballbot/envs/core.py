@@ -20,9 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.envs.rewards import RewardWeights, reward
-from ballbot.envs.spaces import TASKS, check_actions
+from ballbot.envs import compiled
+from ballbot.envs.rewards import TASK_CODES, WAYPOINTS, RewardWeights
+from ballbot.envs.spaces import TASKS, action_array, non_finite_error, observation_names
 from ballbot.errors import BallbotInputError
+from ballbot.fastsim.compiled import STATUS_NAMES
+from ballbot.fastsim.stepper import compiled_entry
 
 DEFAULT_TORQUE_LIMIT = 30.0
 """Actuator torque limit of a robot without a motor limit [N m] (the action bound)."""
@@ -109,19 +112,36 @@ class EnvCore:
         self.n_waypoints = int(n_waypoints)
         self.waypoint_radius = float(waypoint_radius)
         self.weights = weights or RewardWeights()
+        self._w = self.weights.as_array()
+        self._task = TASK_CODES[task]
         n_push = 0 if self.randomizer is None else len(self.randomizer.spec.base.disturbances)
         self.stepper = PeriodStepper(self.plant, self.controller, self.n, step=step,
                                      max_samples=self.max_steps + 1, max_pushes=max(1, n_push),
                                      threads=threads)
         n = self.n
-        self.steps = np.zeros(n, np.int64)
-        self.x0 = np.zeros((n, 10))
-        self.command = np.zeros((n, 3))
-        self.waypoints = np.zeros((n, max(1, self.n_waypoints), 2))
-        self.wp_index = np.zeros(n, np.int64)
-        self.fall = np.full(n, self.fall_tilt)
-        self.scale = np.full((n, n_u), self.torque_limit)
+        # per-environment data of the compiled bookkeeping (envs/compiled.py), allocated once
+        self.ep = compiled.Episodes(
+            x0=np.zeros((n, 10)), command=np.zeros((n, 3)),
+            waypoints=np.zeros((n, max(1, self.n_waypoints), 2)),
+            wp_index=np.zeros(n, np.int64), n_waypoints=np.full(n, max(1, self.n_waypoints)),
+            steps=np.zeros(n, np.int64), fall=np.full(n, self.fall_tilt),
+            scale=np.full((n, n_u), self.torque_limit), d_before=np.zeros(n),
+            saved=np.zeros(n, np.int64))
+        n_obs = len(observation_names(task, self.privileged))
+        self.out = compiled.Outputs(obs=np.zeros((n, n_obs)), reward=np.zeros(n),
+                                    terminated=np.zeros(n, bool), truncated=np.zeros(n, bool),
+                                    success=np.zeros(n, bool))
+        self._all = np.ones(n, bool)
+        self._before = _Compiled(compiled.before_period)
+        self._after = _Compiled(compiled.after_period)
         self.draws: list[Any] = [None] * n
+
+    # the episode arrays by their former names (read by tests, examples and the envs)
+    steps = property(lambda self: self.ep.steps)
+    x0 = property(lambda self: self.ep.x0)
+    command = property(lambda self: self.ep.command)
+    waypoints = property(lambda self: self.ep.waypoints)
+    wp_index = property(lambda self: self.ep.wp_index)
 
     # ------------------------------------------------------------------ episodes
     def reset(self, e: int, rng: np.random.Generator) -> None:
@@ -142,13 +162,13 @@ class EnvCore:
             limit = draw.torque_limit if draw.torque_limit is not None else limit
             noise_seed = draw.noise_seed if draw.noise_seed is not None else noise_seed
         self.draws[e] = draw
-        self.x0[e] = x0
-        self.steps[e] = 0
-        self.scale[e] = limit
+        self.ep.x0[e] = x0
+        self.ep.steps[e] = 0
+        self.ep.scale[e] = limit
         if self.task == "velocity":
             speed = ep.uniform(0.0, self.max_speed)
             heading = ep.uniform(-math.pi, math.pi)
-            self.command[e] = (speed * math.cos(heading), speed * math.sin(heading),
+            self.ep.command[e] = (speed * math.cos(heading), speed * math.sin(heading),
                                ep.uniform(-self.max_yaw_rate, self.max_yaw_rate))
         elif self.task == "waypoints":
             p = np.zeros(2)
@@ -156,53 +176,23 @@ class EnvCore:
                 d = ep.uniform(0.3, 1.0)
                 a = ep.uniform(-math.pi, math.pi)
                 p = p + d * np.array([math.cos(a), math.sin(a)])
-                self.waypoints[e, k] = p
-            self.wp_index[e] = 0
+                self.ep.waypoints[e, k] = p
+            self.ep.wp_index[e] = 0
         self.stepper.reset(e, x0, robot=robot, torque_limit=limit, fall_tilt=self.fall_tilt,
                            sensors=sensors, delay_steps=delay, seed=noise_seed, pushes=pushes,
                            residual=self.residual)
-        self._set_reference(np.array([e]))
-
-    def _set_reference(self, idx: Any) -> None:
-        """The base controller's reference ``[x, y, vx, vy, psi, psi_rate]`` at the period's
-        start: hold the start, follow the velocity command, or go to the current waypoint."""
-        ref = self.stepper.env.ref
-        x0 = self.x0[idx]
-        if self.task == "balance":
-            ref[idx, :2] = x0[:, :2]
-            ref[idx, 2:4] = 0.0
-            ref[idx, 4] = x0[:, 4]
-            ref[idx, 5] = 0.0
-        elif self.task == "velocity":
-            t = self.steps[idx] * self.dt
-            cmd = self.command[idx]
-            ref[idx, 0] = x0[:, 0] + t * cmd[:, 0]
-            ref[idx, 1] = x0[:, 1] + t * cmd[:, 1]
-            ref[idx, 2:4] = cmd[:, :2]
-            ref[idx, 4] = x0[:, 4] + t * cmd[:, 2]
-            ref[idx, 5] = cmd[:, 2]
-        else:
-            k = np.minimum(self.wp_index[idx], self.n_waypoints - 1)
-            ref[idx, :2] = self.waypoints[idx, k]
-            ref[idx, 2:4] = 0.0
-            ref[idx, 4] = x0[:, 4]
-            ref[idx, 5] = 0.0
+        compiled.set_reference(e, self._task, self.dt, self.ep, self.stepper.env.ref)
 
     def observations(self, idx: Any = slice(None)) -> np.ndarray:
-        """The observations of environments ``idx`` (docs/environments.md)."""
-        meas = self.stepper.measurement[idx]
-        parts = [meas]
-        if self.task == "velocity":
-            parts.append(self.command[idx])
-        elif self.task == "waypoints":
-            k = np.minimum(self.wp_index[idx], self.n_waypoints - 1)
-            rows = np.arange(self.n)[idx]
-            wp = self.waypoints[rows, k]
-            left = (self.n_waypoints - self.wp_index[idx]) / self.n_waypoints
-            parts += [wp - meas[..., :2], np.atleast_1d(left)[..., None]]
-        if self.privileged:
-            parts.append(self.stepper.env.x[idx])
-        return np.concatenate(parts, axis=-1)
+        """The observations of environments ``idx`` (docs/environments.md), a new array."""
+        rows = np.arange(self.n)[idx]
+        one = rows.ndim == 0
+        rows = np.atleast_1d(rows)
+        out = np.empty((rows.shape[0], self.out.obs.shape[1]))
+        st = self.stepper
+        compiled.observe_rows(rows, self._task, self.privileged, st.measurement, st.env.x,
+                              self.ep, out)
+        return out[0] if one else out
 
     # ------------------------------------------------------------------ stepping
     def step(self, actions: Any, active: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
@@ -212,72 +202,54 @@ class EnvCore:
         Returns
         -------
         obs, reward, terminated, truncated, success : ndarray
-            Per environment; ``success``: the episode ended without a fall (truncated, or all
-            waypoints reached).
+            Per environment, views of arrays the next step overwrites (copy what you keep);
+            ``success``: the episode ended without a fall (truncated, or all waypoints
+            reached).
         """
-        a = check_actions(actions, self.n, self.n_u, self.bound)
+        a = action_array(actions, self.n, self.n_u)
         st = self.stepper
         env = st.env
-        if active is not None:
-            a = np.where(active[:, None], a, 0.0)
+        act = self._all if active is None else active
+        bad = self._before(a, self.bound, act, self._task, env, self.ep)
+        if bad >= 0:
+            raise non_finite_error(a, bad)
         if self.motor is not None:
-            a = self.motor.torque_from_voltage(a, st.wheel_speeds)
-        env.action[:] = a
-        d_before = self._waypoint_distance() if self.task == "waypoints" else None
-        if active is not None:
-            # environments that do not step this period: marked so the kernel skips them
-            saved = env.status.copy()
-            env.status[~active] = np.where(saved[~active] == 0, -1, saved[~active])
+            env.action[:] = self.motor.torque_from_voltage(env.action, st.wheel_speeds)
         st.step()
-        if active is not None:
-            env.status[~active] = saved[~active]
-            self.steps[active] += 1
-        else:
-            self.steps += 1
-        failed = env.status != 0
-        reached = np.zeros(self.n, bool)
-        progress = np.zeros(self.n)
-        if self.task == "waypoints":
-            d_after = self._waypoint_distance()
-            progress = d_before - d_after
-            reached = (d_after < self.waypoint_radius) & ~failed
-            self.wp_index += reached
-        r = reward(self.task, env.x, env.applied, self.fall, self.scale, self.weights,
-                      hold=self.x0[:, :2], command=self.command, progress=progress,
-                      reached=reached, failed=failed)
-        done_wp = self.wp_index >= self.n_waypoints if self.task == "waypoints" else reached
-        terminated = failed | done_wp
-        truncated = (self.steps >= self.max_steps) & ~terminated
-        success = truncated | (done_wp & ~failed)
-        if self.task == "velocity":
-            self._set_reference(slice(None))
-        elif self.task == "waypoints" and reached.any():
-            self._set_reference(np.flatnonzero(reached))
-        obs = self.observations()
-        if active is not None:
-            r = np.where(active, r, 0.0)
-            terminated &= active
-            truncated &= active
-            success &= active
-        return obs, r, terminated, truncated, success
-
-    def _waypoint_distance(self) -> np.ndarray:
-        x = self.stepper.env.x
-        k = np.minimum(self.wp_index, self.n_waypoints - 1)
-        wp = self.waypoints[np.arange(self.n), k]
-        return np.hypot(wp[:, 0] - x[:, 0], wp[:, 1] - x[:, 1])
+        out = self.out
+        self._after(act, self._task, self.privileged, self.dt, self.max_steps,
+                    self.waypoint_radius, self._w, st.measurement, env, self.ep, out)
+        return out.obs, out.reward, out.terminated, out.truncated, out.success
 
     def info(self, e: int) -> dict[str, Any]:
         """Environment e's diagnostics: status, time, true state, applied torques."""
         env = self.stepper.env
-        out = {"status": self.stepper.status_name(e), "t": float(self.steps[e] * self.dt),
+        out = {"status": STATUS_NAMES[env.status[e]], "t": int(self.ep.steps[e]) * self.dt,
                "state": env.x[e].copy(), "applied_torque": env.applied[e].copy(),
                "base_torque": env.base[e].copy()}
-        if self.task == "waypoints":
-            out["waypoints_reached"] = int(self.wp_index[e])
+        if self._task == WAYPOINTS:
+            out["waypoints_reached"] = int(self.ep.wp_index[e])
         if self.draws[e] is not None:
             out["randomized"] = dict(self.draws[e].values)
         return out
 
     def close(self) -> None:
         self.stepper.close()
+
+
+class _Compiled:
+    """A numba function called through its compiled entry point after its first call (as the
+    stepper calls its kernel: :func:`ballbot.fastsim.stepper.compiled_entry`): the
+    dispatcher's typing of ~30 arguments would cost more than the bookkeeping itself. One
+    instance per EnvCore, whose arrays keep their types from call to call."""
+
+    def __init__(self, fn: Any) -> None:
+        self.fn = fn
+        self.call: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        if self.call is not None:
+            return self.call(*args)
+        result = self.fn(*args)
+        self.call = compiled_entry(self.fn) or self.fn
+        return result

@@ -92,11 +92,13 @@ class BallbotEnv(gym.Env):
         if self._done:
             raise BallbotInputError("the episode has ended: call reset() before step()")
         obs, r, term, trunc, success = self.core.step(action)
-        self._done = bool(term[0] or trunc[0])
+        terminated = bool(term[0])
+        truncated = bool(trunc[0])
+        self._done = terminated or truncated
         info = self.core.info(0)
         if self._done:
             info["success"] = bool(success[0])
-        return obs[0], float(r[0]), bool(term[0]), bool(trunc[0]), info
+        return obs[0].copy(), float(r[0]), terminated, truncated, info
 
     def close(self) -> None:
         self.core.close()

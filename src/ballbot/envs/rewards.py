@@ -1,4 +1,4 @@
-"""The environments' rewards, per period, for N environments at once (NumPy).
+"""The environments' rewards, per period: one definition, compiled (numba), callable from Python.
 
 Every task's reward is computed from the true state after the period (the simulator knows it;
 the policy sees only the observation) and the torques applied over it:
@@ -11,13 +11,28 @@ the policy sees only the observation) and the torques applied over it:
   (``d``: distance to the current waypoint [m]).
 
 A period that ends in a fall (or a diverged or failed run) gives ``-fall_penalty`` instead.
+
+:func:`period_reward` is the only code of these formulas: the environments' compiled
+per-period bookkeeping (:mod:`ballbot.envs.compiled`) calls it for every environment, and it
+can be called from Python as it is (a numba function) to inspect a reward.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import astuple, dataclass
 
 import numpy as np
+from numba import njit
+
+BALANCE, VELOCITY, WAYPOINTS = 0, 1, 2
+"""Task codes of the compiled code (:data:`TASK_CODES`)."""
+
+TASK_CODES: dict[str, int] = {"balance": BALANCE, "velocity": VELOCITY, "waypoints": WAYPOINTS}
+"""The tasks of :data:`ballbot.envs.spaces.TASKS` by code."""
+
+W_EFFORT, W_POSITION, W_V_SCALE, W_YAW, W_PROGRESS, W_REACH, W_FALL = range(7)
+"""Entries of :meth:`RewardWeights.as_array`, in the order of the fields."""
 
 
 @dataclass(frozen=True)
@@ -32,59 +47,58 @@ class RewardWeights:
     reach_bonus: float = 5.0
     fall_penalty: float = 10.0
 
-
-def tilt(x: np.ndarray) -> np.ndarray:
-    """Tilt ``arccos(cos(phi) cos(theta))`` of states (..., 10) [rad]."""
-    c = np.cos(x[..., 2]) * np.cos(x[..., 3])
-    return np.arccos(np.minimum(c, 1.0))  # |c| <= 1 but for rounding above 1
+    def as_array(self) -> np.ndarray:
+        """The weights as the float array :func:`period_reward` reads (``W_*`` entries)."""
+        return np.array(astuple(self), dtype=np.float64)
 
 
-def upright(x: np.ndarray, fall_tilt: np.ndarray) -> np.ndarray:
-    """``1 - (tilt / fall_tilt)^2``."""
-    return 1.0 - (tilt(x) / fall_tilt) ** 2
-
-
-def effort(applied: np.ndarray, torque_scale: np.ndarray, w: RewardWeights) -> np.ndarray:
-    """``effort_weight * mean((tau / tau_max)^2)`` per environment."""
-    z = applied / torque_scale
-    return (w.effort_weight / z.shape[-1]) * np.einsum("...i,...i->...", z, z)
-
-
-def reward(task: str, x: np.ndarray, applied: np.ndarray, fall_tilt: np.ndarray,
-           torque_scale: np.ndarray, w: RewardWeights, *, hold: np.ndarray | None = None,
-           command: np.ndarray | None = None, progress: np.ndarray | None = None,
-           reached: np.ndarray | None = None, failed: np.ndarray | None = None) -> np.ndarray:
-    """The period's reward of N environments (module docstring).
+@njit(cache=True, nogil=True, error_model="numpy")
+def period_reward(task, x, applied, fall_tilt, torque_scale, w, hold, command, progress,
+                  reached, failed):
+    """One environment's reward for one period (module docstring).
 
     Parameters
     ----------
-    task : str
-    x : ndarray, shape (N, 10)
-        True states after the period.
-    applied : ndarray, shape (N, n_u)
+    task : int
+        ``BALANCE``, ``VELOCITY`` or ``WAYPOINTS``.
+    x : ndarray, shape (10,)
+        True state after the period.
+    applied : ndarray, shape (n_u,)
         Torques applied over it [N m].
-    fall_tilt : ndarray, shape (N,)
+    fall_tilt : float
         Fall tilt [rad].
-    torque_scale : ndarray, shape (N, n_u) or (n_u,)
+    torque_scale : ndarray, shape (n_u,)
         The torques' scale [N m].
-    hold : ndarray, shape (N, 2), optional
-        Balance: the position to hold [m].
-    command : ndarray, shape (N, 3), optional
+    w : ndarray
+        :meth:`RewardWeights.as_array`.
+    hold : ndarray, shape (>= 2,)
+        Balance: the position to hold [m] (its first two entries).
+    command : ndarray, shape (3,)
         Velocity: ``(vx, vy, yaw_rate)`` commanded.
-    progress, reached : ndarray, shape (N,), optional
-        Waypoints: distance gained [m] and whether a waypoint was reached this period.
-    failed : ndarray of bool, shape (N,), optional
+    progress : float
+        Waypoints: distance gained towards the current waypoint [m].
+    reached : bool
+        Waypoints: a waypoint was reached this period.
+    failed : bool
         The period ended in a fall (or diverged, failed).
     """
-    r = upright(x, fall_tilt) - effort(applied, torque_scale, w)
-    if task == "balance":
-        d2 = np.sum((x[:, :2] - hold) ** 2, axis=1)
-        r = r - w.position_weight * np.minimum(d2, 1.0)
-    elif task == "velocity":
-        dv2 = np.sum((x[:, 5:7] - command[:, :2]) ** 2, axis=1)
-        r = r - dv2 / w.v_scale ** 2 - w.yaw_weight * (x[:, 9] - command[:, 2]) ** 2
+    if failed:
+        return -w[W_FALL]
+    c = math.cos(x[2]) * math.cos(x[3])
+    tilt = math.acos(min(c, 1.0))  # |c| <= 1 but for rounding above 1
+    r = 1.0 - (tilt / fall_tilt) ** 2
+    n_u = applied.shape[0]
+    zz = 0.0
+    for i in range(n_u):
+        z = applied[i] / torque_scale[i]
+        zz += z * z
+    r -= (w[W_EFFORT] / n_u) * zz
+    if task == BALANCE:
+        d2 = (x[0] - hold[0]) ** 2 + (x[1] - hold[1]) ** 2
+        r -= w[W_POSITION] * min(d2, 1.0)
+    elif task == VELOCITY:
+        dv2 = (x[5] - command[0]) ** 2 + (x[6] - command[1]) ** 2
+        r = r - dv2 / w[W_V_SCALE] ** 2 - w[W_YAW] * (x[9] - command[2]) ** 2
     else:
-        r = r + w.progress_weight * progress + w.reach_bonus * reached
-    if failed is not None:
-        r = np.where(failed, -w.fall_penalty, r)
+        r += w[W_PROGRESS] * progress + w[W_REACH] * (1.0 if reached else 0.0)
     return r

@@ -12,7 +12,8 @@ Observation (float64, SI units, in this order):
 Actions: wheel torques [N m] (``action="torque"``) or motor voltages [V] (``"voltage"``, through
 the L = 0 motor law of :class:`ballbot.motors.MotorModel` at the wheel speeds of the period's
 start), one per actuator, held over the control period. An action outside the action space is
-clipped to it; a non-finite action or one of the wrong shape raises :class:`ActionError`.
+clipped to it; a non-finite action or one of the wrong shape raises :class:`ActionError`
+(:func:`action_array` checks the shape, the compiled step the rest).
 """
 
 from __future__ import annotations
@@ -61,23 +62,32 @@ def action_space(bound: np.ndarray):  # noqa: ANN201
     return spaces.Box(-bound, bound, dtype=np.float64)
 
 
-def check_actions(actions: object, n: int, n_u: int, bound: np.ndarray) -> np.ndarray:
-    """The actions of n environments as an (n, n_u) array, clipped to ``[-bound, bound]``.
+def action_array(actions: object, n: int, n_u: int) -> np.ndarray:
+    """The actions of n environments as a float64 (n, n_u) array (a view where it can be).
+
+    Finiteness and clipping are checked where the actions are placed, in compiled code
+    (:func:`ballbot.envs.compiled.before_period`).
 
     Raises
     ------
     ActionError
-        For the wrong shape or a non-finite entry.
+        For the wrong shape, or entries that are not numbers.
     """
-    try:
-        a = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ActionError(f"action must be {n_u} numbers per environment, got "
-                          f"{actions!r}") from None
-    if a.shape != (n, n_u) and not (n == 1 and a.shape == (n_u,)):
+    a = actions
+    if type(a) is not np.ndarray or a.dtype != np.float64:
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ActionError(f"action must be {n_u} numbers per environment, got "
+                              f"{actions!r}") from None
+    shape = a.shape
+    if shape != (n, n_u) and not (n == 1 and shape == (n_u,)):
         want = f"({n_u},)" if n == 1 else f"({n}, {n_u})"
-        raise ActionError(f"action must have shape {want}, got shape {a.shape}")
-    a = a.reshape(n, n_u)
-    if not np.isfinite(a).all():
-        raise ActionError(f"action must be finite, got {a.tolist()}")
-    return np.minimum(np.maximum(a, -bound), bound)
+        raise ActionError(f"action must have shape {want}, got shape {shape}")
+    return a.reshape(n, n_u)
+
+
+def non_finite_error(actions: np.ndarray, e: int) -> ActionError:
+    """The error for environment e's non-finite action (of ``actions``, shape (n, n_u))."""
+    where = f" (environment {e})" if actions.shape[0] > 1 else ""
+    return ActionError(f"action must be finite, got {actions[e].tolist()}{where}")

@@ -82,9 +82,9 @@ class BallbotVectorEnv(VectorEnv):
         obs, r, term, trunc, success = self.core.step(actions, active)
         self._autoreset = term | trunc
         infos = self._infos()
-        infos["success"] = success
+        infos["success"] = success.copy()
         infos["_success"] = self._autoreset.copy()
-        return obs, r, term, trunc, infos
+        return obs.copy(), r.copy(), term.copy(), trunc.copy(), infos
 
     def _infos(self) -> dict[str, Any]:
         return {"status": self.core.stepper.env.status.copy()}

@@ -221,7 +221,7 @@ class PeriodStepper:
             return
         fn = self.kernel.env_step_range
         fn(*args)
-        self._entry = _compiled_entry(fn)
+        self._entry = compiled_entry(fn)
 
     @property
     def measurement(self) -> np.ndarray:
@@ -244,7 +244,7 @@ class PeriodStepper:
             self._pool = None
 
 
-def _compiled_entry(dispatcher: Any) -> Any:
+def compiled_entry(dispatcher: Any) -> Any:
     """The compiled function a numba dispatcher has (one signature), or None.
 
     A call through the dispatcher types every argument in Python first: for the stepper's
@@ -273,4 +273,4 @@ def _chunks(n: int, threads: int) -> list[tuple[int, int]]:
     return out
 
 
-__all__ = ["N_Y", "PeriodStepper"]
+__all__ = ["N_Y", "PeriodStepper", "compiled_entry"]
