@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ballbot.envs import compiled
+import ballbot.envs.compiled as compiled
 from ballbot.envs.rewards import TASK_CODES, WAYPOINTS, RewardWeights
 from ballbot.envs.spaces import TASKS, action_array, non_finite_error, observation_names
 from ballbot.errors import BallbotInputError
