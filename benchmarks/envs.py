@@ -15,7 +15,9 @@ controller keeps the robot up, so the episodes run to their end):
   1 ms per action from Python, one env (RK4, the MJCF's integrator, and MuJoCo's default
   semi-implicit Euler), the same torques through the same drive matrix.
 
-An env-step is one control period of one environment.
+An env-step is one control period of one environment. Each path is timed per wall-clock second
+and per CPU-second of the process (:func:`_rate`): on the shared development machine the
+second is the load-independent one.
 """
 
 from __future__ import annotations
@@ -65,22 +67,35 @@ class MujocoBalanceEnv:
         return x, reward, c < self.cos_fall, False, {}
 
 
-def _rate(step: Any, n_envs: int, seconds: float) -> float:
-    """Env-steps per second of ``step()`` (best of three windows of ``seconds``)."""
-    best = 0.0
+def _rate(step: Any, n_envs: int, seconds: float) -> tuple[float, float]:
+    """Env-steps per second of ``step()``: per wall-clock second and per CPU-second of this
+    process (all its threads), each the best of three windows of ``seconds``.
+
+    The CPU rate does not depend on what else the machine runs (a shared machine gives a
+    process a share of a core: the wall rate falls with the load, the CPU rate barely); with
+    T threads on T free cores, wall ~ T x CPU rate.
+    """
+    best_wall = best_cpu = 0.0
     for _ in range(3):
         k = 0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         while time.perf_counter() - t0 < seconds:
             step()
             k += 1
-        best = max(best, k * n_envs / (time.perf_counter() - t0))
-    return best
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        best_wall = max(best_wall, k * n_envs / wall)
+        best_cpu = max(best_cpu, k * n_envs / max(cpu, 1e-9))
+    return best_wall, best_cpu
+
+
+CPU = ", per CPU-second"
+"""Suffix of the per-CPU-second rows."""
 
 
 def env_throughput(sizes: tuple[int, ...] = (16, 256, 4096), threads: int = 2,
                    seconds: float = 1.0) -> dict[str, Any]:
-    """The env-steps per second of each path (module docstring)."""
+    """The env-steps per second of each path (module docstring), per wall-clock and per
+    CPU-second, and their ratios to the MuJoCo env's (RK4 and Euler)."""
     import ballbot.envs  # noqa: F401
     from ballbot.envs import BallbotEnv
     from ballbot.envs.vector import BallbotVectorEnv
@@ -98,15 +113,18 @@ def env_throughput(sizes: tuple[int, ...] = (16, 256, 4096), threads: int = 2,
         if term or trunc:
             env.reset()
 
+    def record(path: str, rates: tuple[float, float]) -> None:
+        out[path], out[path + CPU] = rates
+
     single()
-    out["single env"] = _rate(single, 1, seconds)
+    record("single env", _rate(single, 1, seconds))
     for n in sizes:
         vec = BallbotVectorEnv("balance", n, threads=threads, residual=True)
         vec.reset(seed=0)
         acts = rng.uniform(-1.0, 1.0, (n, 3))
         vec.step(acts)
-        out[f"vector env N={n}, {threads} threads"] = _rate(lambda v=vec, a=acts: v.step(a),
-                                                            n, seconds)
+        record(f"vector env N={n}, {threads} threads",
+               _rate(lambda v=vec, a=acts: v.step(a), n, seconds))
         vec.close()
     try:
         import mujoco  # noqa: F401
@@ -124,12 +142,19 @@ def env_throughput(sizes: tuple[int, ...] = (16, 256, 4096), threads: int = 2,
                 if term:
                     m.reset()
 
-            out[f"mujoco env ({integrator}, frame_skip 15), 1 env"] = _rate(mj_step, 1, seconds)
+            record(f"mujoco env ({integrator}, frame_skip 15), 1 env", _rate(mj_step, 1, seconds))
     out["load_average_after"] = os.getloadavg()
-    mj_rates = [v for k, v in out.items() if k.startswith("mujoco env")]
-    if mj_rates:
-        out["ratios"] = {k: v / max(mj_rates) for k, v in out.items()
-                         if isinstance(v, float) and not k.startswith("mujoco")}
+    ratios = {}
+    for integrator in ("RK4", "Euler"):
+        mj_key = f"mujoco env ({integrator}, frame_skip 15), 1 env"
+        if mj_key not in out:
+            continue
+        for k, v in list(out.items()):
+            if isinstance(v, float) and not k.startswith("mujoco") and not k.endswith(CPU):
+                ratios[f"{k} / mujoco {integrator}"] = v / out[mj_key]
+                ratios[f"{k} / mujoco {integrator}{CPU}"] = out[k + CPU] / out[mj_key + CPU]
+    if ratios:
+        out["ratios"] = ratios
     return out
 
 
@@ -148,4 +173,8 @@ if __name__ == "__main__":
         print(json.dumps(report, indent=2, default=float))
     else:
         for key, value in report.items():
-            print(f"{key:<45} {value if not isinstance(value, float) else f'{value:,.0f}'}")
+            if isinstance(value, dict):
+                for k, v in value.items():
+                    print(f"{k:<60} {v:.1f}")
+            else:
+                print(f"{key:<60} {value if not isinstance(value, float) else f'{value:,.0f}'}")

@@ -453,8 +453,13 @@ def _env_section() -> dict[str, Any]:
 
 
 def _env_lines(section: dict[str, Any]) -> str:
-    return "\n".join(f"{k:<45} {v:,.0f}" if isinstance(v, float) else f"{k:<45} {v}"
-                     for k, v in section.items())
+    lines = []
+    for k, v in section.items():
+        if isinstance(v, dict):  # the ratios
+            lines += [f"{rk:<60} {rv:.1f}" for rk, rv in v.items()]
+        else:
+            lines.append(f"{k:<60} {v:,.0f}" if isinstance(v, float) else f"{k:<60} {v}")
+    return "\n".join(lines)
 
 
 def _vs_mujoco(rows: list[dict[str, Any]]) -> dict[str, float]:

@@ -110,9 +110,9 @@ def main() -> int:
             self._done: list[float] = []
 
         def _on_step(self) -> bool:
-            r = self.locals["rewards"]
+            r = self.training_env.get_original_reward()  # the env's reward, not normalised
             d = self.locals["dones"]
-            self._ret = r if self._ret is None else self._ret + r
+            self._ret = r.copy() if self._ret is None else self._ret + r
             for i in np.flatnonzero(d):
                 self._done.append(float(self._ret[i]))
                 self._ret[i] = 0.0
