@@ -206,3 +206,66 @@ def test_residual_zero_action_is_the_compiled_loop():
         states.append(st.env.x[0].copy())
     np.testing.assert_allclose(np.array(states), res.states[0, :n_steps + 1], rtol=0,
                                atol=1e-12)
+
+
+def test_single_and_vector_env_share_one_compiled_signature():
+    # the single env's and the vector env's arrays must have the same numba types, so that
+    # both call the compiled entry points (a second signature makes the stepper fall back to
+    # the dispatcher, ~100 us a call); the single env's wheel matrix was F order (n = 1)
+    env = BallbotEnv("balance", residual=True)
+    vec = BallbotVectorEnv("balance", 17, residual=True)
+    env.reset(seed=0)
+    vec.reset(seed=0)
+    for _ in range(2):
+        env.step(np.zeros(3))
+        vec.step(np.zeros((17, 3)))
+    for core in (env.core, vec.core):
+        assert core.stepper._entry is not None
+        assert core._before.call is not core._before.fn
+        assert core._after.call is not core._after.fn
+    # a strided action (not C-contiguous) gives the numbers of the same contiguous action
+    a = BallbotEnv("balance", residual=True)
+    b = BallbotEnv("balance", residual=True)
+    a.reset(seed=1)
+    b.reset(seed=1)
+    wide = np.array([[0.5, 9.0, -0.25, 9.0, 1.0, 9.0]])
+    oa = a.step(wide[0, ::2])[0]
+    ob = b.step(np.array([0.5, -0.25, 1.0]))[0]
+    np.testing.assert_array_equal(oa, ob)
+
+
+def test_period_reward_is_the_documented_formula():
+    # rewards.period_reward against the module docstring's formulas computed here with NumPy
+    # (same operations: equal to rounding, 1e-14)
+    from ballbot.envs.rewards import (
+        BALANCE,
+        VELOCITY,
+        WAYPOINTS,
+        RewardWeights,
+        period_reward,
+    )
+
+    w = RewardWeights()
+    x = np.array([0.3, -0.2, 0.05, -0.08, 0.4, 0.2, -0.1, 0.0, 0.0, 0.3])
+    tau = np.array([3.0, -6.0, 1.5])
+    scale = np.full(3, 30.0)
+    fall = math.radians(30.0)
+    hold = np.array([0.1, 0.1])
+    cmd = np.array([0.25, 0.0, 0.1])
+    upright = 1.0 - (math.acos(math.cos(0.05) * math.cos(-0.08)) / fall) ** 2
+    effort = w.effort_weight * np.mean((tau / scale) ** 2)
+    wa = w.as_array()
+
+    def r(task, **kw):
+        args = dict(progress=0.0, reached=False, failed=False) | kw
+        return period_reward(task, x, tau, fall, scale, wa, hold, cmd, args["progress"],
+                             args["reached"], args["failed"])
+
+    d2 = (0.3 - 0.1) ** 2 + (-0.2 - 0.1) ** 2
+    assert r(BALANCE) == pytest.approx(upright - w.position_weight * d2 - effort, abs=1e-14)
+    dv2 = (0.2 - 0.25) ** 2 + 0.1 ** 2
+    assert r(VELOCITY) == pytest.approx(upright - dv2 / w.v_scale ** 2
+                                        - w.yaw_weight * (0.3 - 0.1) ** 2 - effort, abs=1e-14)
+    assert r(WAYPOINTS, progress=0.02, reached=True) == pytest.approx(
+        upright + w.progress_weight * 0.02 + w.reach_bonus - effort, abs=1e-14)
+    assert r(BALANCE, failed=True) == -w.fall_penalty

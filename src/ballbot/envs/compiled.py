@@ -112,13 +112,13 @@ def observe_rows(rows, task, privileged, meas, x, ep, out):
 
 
 @njit(**_JIT)
-def before_period(actions, bound, active, task, env, ep):
+def before_period(actions, bound, active, task, x, status, action, ep):
     """Check, clip and place the period's actions; mark the environments that do not step.
 
-    ``actions`` (N, n_u) go into ``env.action`` clipped to ``[-bound, bound]`` (0 where not
-    ``active``); those not active get status -1 (kept in ``ep.saved``) so the stepper skips
-    them. Returns -1, or the first environment whose action is not finite (then nothing is
-    written).
+    ``actions`` (N, n_u) go into ``action`` (the stepper's) clipped to ``[-bound, bound]``
+    (0 where not ``active``); those not active get status -1 (kept in ``ep.saved``) so the
+    stepper skips them; ``x``: the stepper's states. Returns -1, or the first environment
+    whose action is not finite (then nothing is written).
     """
     n, n_u = actions.shape
     for e in range(n):
@@ -128,38 +128,40 @@ def before_period(actions, bound, active, task, env, ep):
     for e in range(n):
         if active[e]:
             for i in range(n_u):
-                env.action[e, i] = min(max(actions[e, i], -bound[i]), bound[i])
+                action[e, i] = min(max(actions[e, i], -bound[i]), bound[i])
             if task == WAYPOINTS:
-                ep.d_before[e] = _waypoint_distance(e, env.x, ep)
+                ep.d_before[e] = _waypoint_distance(e, x, ep)
         else:
             for i in range(n_u):
-                env.action[e, i] = 0.0
-            ep.saved[e] = env.status[e]
-            if env.status[e] == 0:
-                env.status[e] = _SKIP
+                action[e, i] = 0.0
+            ep.saved[e] = status[e]
+            if status[e] == 0:
+                status[e] = _SKIP
     return -1
 
 
 @njit(**_JIT)
-def after_period(active, task, privileged, dt, max_steps, radius, w, meas, env, ep, out):
+def after_period(active, task, privileged, dt, max_steps, radius, w, meas, x, status, applied,
+                 ref, ep, out):
     """After the stepper's period: statuses restored, steps counted, waypoints reached, the
-    reward, terminations, the next reference and the observations (into ``out``).
+    reward, terminations, the next reference and the observations (into ``out``); ``meas``,
+    ``x``, ``status``, ``applied``, ``ref``: the stepper's measurements, states, statuses,
+    applied torques and base-controller references.
 
     An environment that did not step (not ``active``) gets reward 0, no termination, and its
     current observation.
     """
-    x = env.x
     for e in range(x.shape[0]):
         out.reward[e] = 0.0
         out.terminated[e] = False
         out.truncated[e] = False
         out.success[e] = False
         if not active[e]:
-            env.status[e] = ep.saved[e]
+            status[e] = ep.saved[e]
             observe(e, task, privileged, meas, x, ep, out.obs[e])
             continue
         ep.steps[e] += 1
-        failed = env.status[e] != 0
+        failed = status[e] != 0
         progress = 0.0
         reached = False
         done_wp = False
@@ -170,7 +172,7 @@ def after_period(active, task, privileged, dt, max_steps, radius, w, meas, env, 
             if reached:
                 ep.wp_index[e] += 1
             done_wp = ep.wp_index[e] >= ep.n_waypoints[e]
-        out.reward[e] = period_reward(task, x[e], env.applied[e], ep.fall[e], ep.scale[e], w,
+        out.reward[e] = period_reward(task, x[e], applied[e], ep.fall[e], ep.scale[e], w,
                                       ep.x0[e], ep.command[e], progress, reached, failed)
         terminated = failed or done_wp
         truncated = ep.steps[e] >= max_steps and not terminated
@@ -178,5 +180,5 @@ def after_period(active, task, privileged, dt, max_steps, radius, w, meas, env, 
         out.truncated[e] = truncated
         out.success[e] = truncated or (done_wp and not failed)
         if task == VELOCITY or reached:
-            set_reference(e, task, dt, ep, env.ref)
+            set_reference(e, task, dt, ep, ref)
         observe(e, task, privileged, meas, x, ep, out.obs[e])

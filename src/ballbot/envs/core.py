@@ -209,8 +209,9 @@ class EnvCore:
         a = action_array(actions, self.n, self.n_u)
         st = self.stepper
         env = st.env
-        act = self._all if active is None else active
-        bad = self._before(a, self.bound, act, self._task, env, self.ep)
+        act = self._all if active is None else np.ascontiguousarray(active, dtype=bool)
+        bad = self._before(a, self.bound, act, self._task, env.x, env.status, env.action,
+                           self.ep)
         if bad >= 0:
             raise non_finite_error(a, bad)
         if self.motor is not None:
@@ -218,7 +219,8 @@ class EnvCore:
         st.step()
         out = self.out
         self._after(act, self._task, self.privileged, self.dt, self.max_steps,
-                    self.waypoint_radius, self._w, st.measurement, env, self.ep, out)
+                    self.waypoint_radius, self._w, st.measurement, env.x, env.status,
+                    env.applied, env.ref, self.ep, out)
         return out.obs, out.reward, out.terminated, out.truncated, out.success
 
     def info(self, e: int) -> dict[str, Any]:

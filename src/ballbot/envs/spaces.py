@@ -63,7 +63,8 @@ def action_space(bound: np.ndarray):  # noqa: ANN201
 
 
 def action_array(actions: object, n: int, n_u: int) -> np.ndarray:
-    """The actions of n environments as a float64 (n, n_u) array (a view where it can be).
+    """The actions of n environments as a C-contiguous float64 (n, n_u) array (a view where
+    it can be: the compiled step is called with one array type).
 
     Finiteness and clipping are checked where the actions are placed, in compiled code
     (:func:`ballbot.envs.compiled.before_period`).
@@ -84,7 +85,7 @@ def action_array(actions: object, n: int, n_u: int) -> np.ndarray:
     if shape != (n, n_u) and not (n == 1 and shape == (n_u,)):
         want = f"({n_u},)" if n == 1 else f"({n}, {n_u})"
         raise ActionError(f"action must have shape {want}, got shape {shape}")
-    return a.reshape(n, n_u)
+    return np.ascontiguousarray(a.reshape(n, n_u))
 
 
 def non_finite_error(actions: np.ndarray, e: int) -> ActionError:

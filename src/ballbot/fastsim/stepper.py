@@ -98,7 +98,9 @@ class PeriodStepper:
         self.env = EnvBatch(
             x=np.zeros((n, n_x)), status=np.zeros(n, np.int64), t=np.zeros(n),
             params=np.tile(plant.parameters, (n, 1)), px=np.zeros((n, n_px)),
-            wheels=np.tile(plant.wheel_speed_matrix.T, (n, 1, 1)),
+            # C order for every n (tile of the transposed matrix is F order for n = 1): the
+            # kernel's one compiled signature serves all steppers (compiled_entry)
+            wheels=np.ascontiguousarray(np.tile(plant.wheel_speed_matrix.T, (n, 1, 1))),
             limit=np.full((n, n_u), np.inf), cos_fall=np.full(n, -2.0), x0=np.zeros((n, n_x)),
             ref=np.zeros((n, 6)), action=np.zeros((n, n_u)), residual=np.zeros(n, np.int64),
             base=np.zeros((n, n_u)), applied=np.zeros((n, n_u)))
