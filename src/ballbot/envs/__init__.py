@@ -10,7 +10,9 @@
 
 ======================  =====================================================================
 ``spaces.py``           observation layout, spaces, action checks
-``rewards.py``          the rewards, vectorised
+``rewards.py``          the rewards: one compiled definition (``period_reward``)
+``compiled.py``         the per-period bookkeeping in compiled code (actions, rewards,
+                        terminations, references, observations)
 ``core.py``             N episodes of a task on the compiled stepper (shared by both envs)
 ``env.py``              the single environments (:class:`BallbotEnv`)
 ``vector.py``           the vector environment (:class:`BallbotVectorEnv`), autoreset

@@ -75,15 +75,17 @@ class BallbotVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict[str, Any]]:
-        resetting = self._autoreset.copy()
-        for i in np.flatnonzero(resetting):
-            self.core.reset(int(i), self._rngs[i])
-        active = None if not resetting.any() else ~resetting
+        resetting = self._autoreset
+        active = None
+        if resetting.any():
+            for i in np.flatnonzero(resetting):
+                self.core.reset(int(i), self._rngs[i])
+            active = ~resetting
         obs, r, term, trunc, success = self.core.step(actions, active)
-        self._autoreset = term | trunc
+        done = self._autoreset = term | trunc  # a new array: the core's are overwritten
         infos = self._infos()
         infos["success"] = success.copy()
-        infos["_success"] = self._autoreset.copy()
+        infos["_success"] = done.copy()
         return obs.copy(), r.copy(), term.copy(), trunc.copy(), infos
 
     def _infos(self) -> dict[str, Any]:
