@@ -56,6 +56,7 @@ def main() -> int:
     from ballbot.envs.vector import BallbotVectorEnv
 
     options = dict(residual=not args.direct, episode_seconds=10.0)
+    mode = "direct torques" if args.direct else "residual"
 
     class SB3Vec(VecEnv):
         """stable-baselines3's VecEnv over the compiled vector env (SB3 resets in the same
@@ -136,7 +137,6 @@ def main() -> int:
         ax.plot(s, ret)
         ax.set_xlabel("env-steps")
         ax.set_ylabel("mean episode return")
-        mode = "direct torques" if args.direct else "residual"
         ax.set_title(f"PPO ({mode}) on ballbot/Balance-v0", fontsize=10)
         fig.tight_layout()
         fig.savefig(args.out / "learning_curve.png", dpi=80)
@@ -170,7 +170,7 @@ def main() -> int:
                "base_mean_return": base_return, "curve": curve.points}
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1))
     n = args.eval_episodes
-    print(f"PPO residual: {wins}/{n} seeded episodes balanced, mean return {mean_return:.2f}")
+    print(f"PPO ({mode}): {wins}/{n} seeded episodes balanced, mean return {mean_return:.2f}")
     print(f"zero action: {base_wins}/{n}, mean return {base_return:.2f}")
     print(f"training wall time {t_train:.0f} s")
     return 0
