@@ -269,3 +269,21 @@ def test_period_reward_is_the_documented_formula():
     assert r(WAYPOINTS, progress=0.02, reached=True) == pytest.approx(
         upright + w.progress_weight * 0.02 + w.reach_bonus - effort, abs=1e-14)
     assert r(BALANCE, failed=True) == -w.fall_penalty
+
+
+def test_vector_env_bad_action_raises_and_changes_nothing():
+    # a NaN in one env's action: ActionError naming that env, and no env steps (a valid step
+    # after it gives what a vector env that never saw the bad action gives, bit for bit)
+    a = BallbotVectorEnv("balance", 6, residual=True)
+    b = BallbotVectorEnv("balance", 6, residual=True)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    bad = np.zeros((6, 3))
+    bad[4, 1] = np.nan
+    with pytest.raises(ActionError, match="environment 4"):
+        a.step(bad)
+    with pytest.raises(ActionError, match="shape"):
+        a.step(np.zeros((5, 3)))
+    ok = np.full((6, 3), 0.5)
+    np.testing.assert_array_equal(a.step(ok)[0], b.step(ok)[0])
+    np.testing.assert_array_equal(a.core.steps, b.core.steps)
