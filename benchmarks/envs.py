@@ -13,7 +13,8 @@ controller keeps the robot up, so the episodes run to their end):
 * the common way: a Gymnasium ``MujocoEnv``-style environment on the project's MJCF
   (:func:`ballbot.crosscheck.mjcf`), MuJoCo stepping ``frame_skip = 15`` physics steps of
   1 ms per action from Python, one env (RK4, the MJCF's integrator, and MuJoCo's default
-  semi-implicit Euler), the same torques through the same drive matrix.
+  semi-implicit Euler), the same torques through the same drive matrix: an LQR episode's
+  torques replayed (:func:`_lqr_plan`), so that no policy is timed.
 
 An env-step is one control period of one environment. Each path is timed per wall-clock second
 and per CPU-second of the process (:func:`_rate`): on the shared development machine the
@@ -35,36 +36,69 @@ import numpy as np
 class MujocoBalanceEnv:
     """A MujocoEnv-style balance env: MuJoCo steps ``frame_skip`` times per action.
 
-    Observation: the package's 10-state from MuJoCo's ``qpos``/``qvel``; reward: the
-    environments' upright term; terminated beyond 30 deg of tilt.
+    As Gymnasium's ``MujocoEnv`` environments do: the observation is ``qpos`` and ``qvel``
+    concatenated, the reward and termination read MuJoCo's body frame after the step (``xmat``,
+    computed at the last physics step's start): the environments' upright term, terminated
+    beyond 30 deg of tilt. The package's 10-state (``state_from_mujoco``, ~50 us in Python) is
+    not computed per step: that is a policy's business, not the env's.
     """
 
     def __init__(self, integrator: str = "RK4", frame_skip: int = 15) -> None:
         import gymnasium as gym
+        import mujoco
 
         from ballbot.crosscheck import MujocoBallbot
 
         self.sim = MujocoBallbot("pham-ball-segway", timestep=1e-3, integrator=integrator)
         self.frame_skip = frame_skip
         self.action_space = gym.spaces.Box(-30.0, 30.0, (3,), np.float64)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
+        n_obs = self.sim.model.nq + self.sim.model.nv
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
         self.cos_fall = math.cos(math.radians(30.0))
+        self._body = mujoco.mj_name2id(self.sim.model, mujoco.mjtObj.mjOBJ_BODY, "body")
+        # the body's upright axis in its own frame (the MJCF's body frame is the armature
+        # frame): world z at the upright state
+        self.sim.reset(np.zeros(10))
+        self._up = self.sim.data.xmat[self._body].reshape(3, 3)[2].copy()
+
+    def _obs(self) -> np.ndarray:
+        return np.concatenate((self.sim.data.qpos, self.sim.data.qvel))
 
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         rng = np.random.default_rng(seed)
         x0 = np.zeros(10)
         x0[2:4] = rng.uniform(-0.03, 0.03, 2)
         self.sim.reset(x0)
-        return self.sim.state(), {}
+        return self._obs(), {}
+
+    def cos_tilt(self) -> float:
+        """cos(tilt) of the body now (MuJoCo's body frame)."""
+        return float(self.sim.data.xmat[self._body, 6:9] @ self._up)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         a = np.clip(np.asarray(action, dtype=float), -30.0, 30.0)
         self.sim.set_actuator_torques(a)
         self.sim.step(self.frame_skip)
-        x = self.sim.state()
-        c = math.cos(x[2]) * math.cos(x[3])
+        c = self.cos_tilt()
         reward = 1.0 - (math.acos(min(c, 1.0)) / math.radians(30.0)) ** 2
-        return x, reward, c < self.cos_fall, False, {}
+        return self._obs(), reward, c < self.cos_fall, False, {}
+
+
+def _lqr_plan(env: MujocoBalanceEnv, n: int = 667) -> np.ndarray:
+    """The torques of one closed-loop episode under the LQR (from the package's state, outside
+    the timing), to be replayed: MuJoCo is deterministic, so the same reset and torques give
+    the same balanced episode, and the timing is of the env alone (the compiled envs' timing
+    has no policy either: fixed random actions)."""
+    ctrl = _lqr()
+    env.reset(seed=0)
+    plan = []
+    for _ in range(n):
+        a = ctrl(env.sim.state())
+        plan.append(a)
+        if env.step(a)[2]:
+            break
+    env.reset(seed=0)
+    return np.array(plan)
 
 
 def _rate(step: Any, n_envs: int, seconds: float) -> tuple[float, float]:
@@ -133,14 +167,18 @@ def env_throughput(sizes: tuple[int, ...] = (16, 256, 4096), threads: int = 2,
     else:
         for integrator in ("RK4", "Euler"):
             mj = MujocoBalanceEnv(integrator)
-            mj.reset(seed=0)
-            ctrl = _lqr()
+            plan = _lqr_plan(mj)
+            at = {"k": 0}
 
-            def mj_step(m: MujocoBalanceEnv = mj, ctrl: Any = ctrl) -> None:
-                x = m.sim.state()
-                _, _, term, _, _ = m.step(ctrl(x))
-                if term:
-                    m.reset()
+            def mj_step(m: MujocoBalanceEnv = mj, plan: np.ndarray = plan,
+                        at: dict = at) -> None:
+                k = at["k"]
+                _, _, term, _, _ = m.step(plan[k])
+                k += 1
+                if term or k == len(plan):
+                    m.reset(seed=0)
+                    k = 0
+                at["k"] = k
 
             record(f"mujoco env ({integrator}, frame_skip 15), 1 env", _rate(mj_step, 1, seconds))
     out["load_average_after"] = os.getloadavg()

@@ -41,17 +41,22 @@ Outputs = namedtuple("Outputs", ["obs", "reward", "terminated", "truncated", "su
 arrays ``terminated``, ``truncated`` and ``success`` (N,)."""
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
+# Leaf functions (they allocate nothing): no reference counting. numba otherwise increments and
+# decrements, atomically, the count of every array argument on each call, a named tuple's
+# members included: observe and the reward took ~220 ns each per environment that way, against
+# ~10 and ~85 ns of arithmetic (measured); as in the kernel's ``_JIT_NO_RC``.
+_JIT_LEAF = dict(_JIT, _nrt=False)
 _SKIP = -1
 """Status that makes the stepper's kernel skip an environment (not ``ok``, not an outcome)."""
 
 
-@njit(**_JIT)
+@njit(**_JIT_LEAF)
 def _waypoint_distance(e, x, ep):
     k = min(ep.wp_index[e], ep.n_waypoints[e] - 1)
     return math.hypot(ep.waypoints[e, k, 0] - x[e, 0], ep.waypoints[e, k, 1] - x[e, 1])
 
 
-@njit(**_JIT)
+@njit(**_JIT_LEAF)
 def set_reference(e, task, dt, ep, ref):
     """Environment e's base-controller reference ``[x, y, vx, vy, psi, psi_rate]`` at the
     period's start: hold the start, follow the velocity command, or go to the current
@@ -80,7 +85,7 @@ def set_reference(e, task, dt, ep, ref):
     ref[e, 5] = 0.0
 
 
-@njit(**_JIT)
+@njit(**_JIT_LEAF)
 def observe(e, task, privileged, meas, x, ep, out):
     """Environment e's observation into ``out`` (spaces.py: measurement, task entries, true
     state with ``privileged``)."""

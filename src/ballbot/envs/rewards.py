@@ -52,7 +52,9 @@ class RewardWeights:
         return np.array(astuple(self), dtype=np.float64)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+# no reference counting (_nrt=False): it allocates nothing, and the count's atomic updates of
+# its six array arguments cost more than its arithmetic (see ballbot.envs.compiled)
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def period_reward(task, x, applied, fall_tilt, torque_scale, w, hold, command, progress,
                   reached, failed):
     """One environment's reward for one period (module docstring).
