@@ -169,7 +169,7 @@ class EnvCore:
             speed = ep.uniform(0.0, self.max_speed)
             heading = ep.uniform(-math.pi, math.pi)
             self.ep.command[e] = (speed * math.cos(heading), speed * math.sin(heading),
-                               ep.uniform(-self.max_yaw_rate, self.max_yaw_rate))
+                                  ep.uniform(-self.max_yaw_rate, self.max_yaw_rate))
         elif self.task == "waypoints":
             p = np.zeros(2)
             for k in range(self.n_waypoints):
