@@ -98,7 +98,9 @@ class PeriodStepper:
         self.env = EnvBatch(
             x=np.zeros((n, n_x)), status=np.zeros(n, np.int64), t=np.zeros(n),
             params=np.tile(plant.parameters, (n, 1)), px=np.zeros((n, n_px)),
-            wheels=np.tile(plant.wheel_speed_matrix.T, (n, 1, 1)),
+            # C order for every n (tile of the transposed matrix is F order for n = 1): the
+            # kernel's one compiled signature serves all steppers (compiled_entry)
+            wheels=np.ascontiguousarray(np.tile(plant.wheel_speed_matrix.T, (n, 1, 1))),
             limit=np.full((n, n_u), np.inf), cos_fall=np.full(n, -2.0), x0=np.zeros((n, n_x)),
             ref=np.zeros((n, 6)), action=np.zeros((n, n_u)), residual=np.zeros(n, np.int64),
             base=np.zeros((n, n_u)), applied=np.zeros((n, n_u)))
@@ -221,7 +223,7 @@ class PeriodStepper:
             return
         fn = self.kernel.env_step_range
         fn(*args)
-        self._entry = _compiled_entry(fn)
+        self._entry = compiled_entry(fn)
 
     @property
     def measurement(self) -> np.ndarray:
@@ -244,7 +246,7 @@ class PeriodStepper:
             self._pool = None
 
 
-def _compiled_entry(dispatcher: Any) -> Any:
+def compiled_entry(dispatcher: Any) -> Any:
     """The compiled function a numba dispatcher has (one signature), or None.
 
     A call through the dispatcher types every argument in Python first: for the stepper's
@@ -273,4 +275,4 @@ def _chunks(n: int, threads: int) -> list[tuple[int, int]]:
     return out
 
 
-__all__ = ["N_Y", "PeriodStepper"]
+__all__ = ["N_Y", "PeriodStepper", "compiled_entry"]
