@@ -42,6 +42,7 @@ from ballbot.fastsim.compiled import (
     LANES,
     STATUS_NAMES,
     KernelLaw,
+    check_math_mode,
     check_plant,
     kernel_law,
     law_records,
@@ -501,6 +502,7 @@ def simulate_batch(
     record: bool = False,
     parallel: bool = True,
     threads: int | None = None,
+    math_mode: str = "exact",
 ) -> BatchResult:
     """Simulate N rollouts of the 3D plant in the compiled loop, in parallel.
 
@@ -547,6 +549,11 @@ def simulate_batch(
         blocks one after the other in this thread.
     threads : int, optional
         Number of threads (default: the cores this process may use).
+    math_mode : {"exact", "fast"}
+        ``"exact"``: libm's ``sin``, ``cos`` and ``tanh`` in the plant's equations (the
+        reference simulator's to rounding); ``"fast"``: the vectorised arithmetic versions of
+        :mod:`ballbot.fastsim.vecmath` (a few ulp from libm; docs/performance.md gives their
+        bounds and the effect on whole rollouts).
 
     Returns
     -------
@@ -556,6 +563,7 @@ def simulate_batch(
     check_plant(plant)
     from ballbot.simulation.references import Hold
 
+    math_mode = check_math_mode(math_mode)
     method = str(integrator).lower()
     if method not in INTEGRATORS:
         raise BallbotInputError(f"integrator '{integrator}' is not known to the compiled loop "
@@ -660,7 +668,7 @@ def simulate_batch(
     # The law's rows: one per lane of every task (a lane repeating a run keeps its own state).
     lanes = task_l if method == "rk4" else [1] * len(task_runs)
     row0 = np.concatenate([[0], np.cumsum(lanes)]).astype(np.int64)
-    kernel = load_kernel(plant.options, law)
+    kernel = load_kernel(plant.options, law, math_mode=math_mode)
     law_rec = law_records(kernel, law, [law_params[runs_arr[t, j]]
                                         for t in range(len(lanes)) for j in range(lanes[t])])
 
@@ -704,7 +712,8 @@ def simulate_batch(
 
     settings: dict[str, Any] = {
         "engine": "ballbot.fastsim (numba)", "dt_s": dt, "t_final_s": t_final,
-        "integrator": method, "fall_tilt_rad": None if fall_tilt is None else float(fall_tilt),
+        "integrator": method, "math_mode": math_mode,
+        "fall_tilt_rad": None if fall_tilt is None else float(fall_tilt),
         "torque_limit_Nm": None if torque_limit is None else np.asarray(torque_limit).tolist(),
     }
     if method == "rk4":
@@ -752,6 +761,7 @@ def simulate_fast(
     sensors: Any = None,
     delay_steps: int = 0,
     seed: Any = None,
+    math_mode: str = "exact",
 ) -> Any:
     """Simulate the 3D plant under a linear or a Lotfiani controller in the compiled loop.
 
@@ -794,6 +804,8 @@ def simulate_fast(
         Computation delay: samples between computing a command and applying it.
     seed : int or numpy.random.Generator, optional
         Seed of the sensor noise (``None``: fresh entropy), as the reference's.
+    math_mode : {"exact", "fast"}
+        As :func:`simulate_batch` (``"exact"``: libm, the default).
 
     Returns
     -------
@@ -805,7 +817,7 @@ def simulate_fast(
         reference=reference, disturbances=[tuple(disturbances)], torque_limit=torque_limit,
         fall_tilt=fall_tilt, integrator=integrator, step=step, rk4_substeps=rk4_substeps,
         rtol=rtol, atol=atol, max_step=max_step, sensors=sensors, delay_steps=delay_steps,
-        seed=seed, record=True, parallel=False,
+        seed=seed, record=True, parallel=False, math_mode=math_mode,
     )
     return batch.result(0)
 
@@ -902,7 +914,8 @@ def fast_plan(scenario: Any, design: Any = None) -> FastPlan:
     return FastPlan(plant=plant, controller=lti, key=key)
 
 
-def simulate_planned(plans: Sequence[FastPlan], scenarios: Sequence[Any]) -> BatchResult:
+def simulate_planned(plans: Sequence[FastPlan], scenarios: Sequence[Any],
+                     math_mode: str = "exact") -> BatchResult:
     """Simulate scenarios that share a plan key (:attr:`FastPlan.key`) as one recorded batch.
 
     Each scenario keeps its own initial state, robot, controller, disturbances, sensors, delay
@@ -917,7 +930,8 @@ def simulate_planned(plans: Sequence[FastPlan], scenarios: Sequence[Any]) -> Bat
         torque_limit=key[5], fall_tilt=key[4], integrator=key[6],
         rk4_substeps=15 if key[6] == "rk4" else None,
         sensors=[s.sensors for s in scenarios], delay_steps=[s.delay_steps for s in scenarios],
-        seed=[s.seed for s in scenarios], record=True, parallel=len(scenarios) > 1)
+        seed=[s.seed for s in scenarios], record=True, parallel=len(scenarios) > 1,
+        math_mode=math_mode)
 
 
 def simulate_scenario_fast(scenario: Any, design: Any = None,
@@ -930,14 +944,17 @@ def simulate_scenario_fast(scenario: Any, design: Any = None,
 
 
 # --------------------------------------------------------------------------- sweeps
-def sweep_backend(cases: Sequence[Any], reference: Callable[[Any], Any]) -> list[Any]:
-    """A simulation backend for :mod:`ballbot.sweep` (``--backend fast``).
+def sweep_backend(cases: Sequence[Any], reference: Callable[[Any], Any],
+                  math_mode: str = "exact") -> list[Any]:
+    """A simulation backend for :mod:`ballbot.sweep` (``--backend fast``; ``--backend
+    fast-vecmath`` runs it with ``math_mode="fast"``).
 
     The cases the compiled loop runs (:func:`fast_plan`) are grouped by their plan's key and
-    run as batches; every other case runs in ``reference`` (the sweep's reference simulator,
-    ``reference(case) -> SimResult``). Returns one ``SimResult`` (or the exception raised for
-    it) per case, in order.
+    run as batches in ``math_mode`` (:func:`simulate_batch`); every other case runs in
+    ``reference`` (the sweep's reference simulator, ``reference(case) -> SimResult``). Returns
+    one ``SimResult`` (or the exception raised for it) per case, in order.
     """
+    math_mode = check_math_mode(math_mode)
     out: list[Any] = [None] * len(cases)
     batches: dict[tuple[Any, ...], list[tuple[int, FastPlan]]] = {}
     for i, case in enumerate(cases):
@@ -954,7 +971,8 @@ def sweep_backend(cases: Sequence[Any], reference: Callable[[Any], Any]) -> list
                 out[i] = exc
     for items in batches.values():
         try:
-            res = simulate_planned([p for _, p in items], [cases[i].scenario for i, _ in items])
+            res = simulate_planned([p for _, p in items], [cases[i].scenario for i, _ in items],
+                                   math_mode)
             for j, (i, _) in enumerate(items):
                 out[i] = res.result(j)
         except Exception as exc:  # the whole batch failed: each case records it

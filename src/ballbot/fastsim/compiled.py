@@ -39,6 +39,11 @@ initial step and restart at every sample and disturbance edge); a step decision 
 the last bit, so the assertion is the tolerance's (observed: the same steps, 1e-16).
 Compilation is IEEE-strict (no ``fastmath``): see ``docs/performance.md``.
 
+Math modes: ``math_mode="exact"`` (the default) is what is said above: libm's ``sin``, ``cos``
+and ``tanh``. ``math_mode="fast"`` prints the plant's equations with the arithmetic functions of
+:mod:`ballbot.fastsim.vecmath` (error bounds against libm stated and tested there), which
+vectorise across a block's lanes; the mode is part of the kernel key (one module per mode).
+
 Numba is optional (``pip install ballbot[fast]``); without it every entry point raises
 :class:`FastPathUnavailable` with that instruction.
 """
@@ -78,7 +83,7 @@ INSTALL_HINT = ("the compiled fast path needs numba: pip install 'ballbot[fast]'
 _HERE = Path(__file__).parent
 _KERNEL_DIR = _HERE / "kernel"
 # What the printed text depends on besides the model and the law: part of the kernel key.
-_SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py")
+_SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecmath.py")
 # The law's functions allocate nothing (the law subset): no reference counting.
 _LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
@@ -287,13 +292,25 @@ def _generator_digest() -> str:
     return h.hexdigest()
 
 
-def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> str:
-    """Cache key of the kernel module of ``options`` and ``law``."""
-    return _kernel_key(options, law.name, law.digest, lanes)
+def check_math_mode(math_mode: Any) -> str:
+    """``math_mode`` if it is one of :data:`MATH_MODES`, else a one-line BallbotInputError."""
+    from ballbot.fastsim.model_source import MATH_MODES
+
+    if not isinstance(math_mode, str) or math_mode not in MATH_MODES:
+        raise BallbotInputError(f"math_mode {math_mode!r} is not known to the compiled loop "
+                                f"(use one of: {', '.join(MATH_MODES)})")
+    return math_mode
+
+
+def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
+               math_mode: str = "exact") -> str:
+    """Cache key of the kernel module of ``options``, ``law`` and ``math_mode``."""
+    return _kernel_key(options, law.name, law.digest, lanes, math_mode)
 
 
 @functools.lru_cache(maxsize=64)  # once per process: the key reads package metadata (slow)
-def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int) -> str:
+def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int,
+                math_mode: str) -> str:
     from ballbot.models import codegen
 
     numba = require_numba()
@@ -301,11 +318,13 @@ def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int) -> st
         "model": "fastsim-threed", "generator_version": GENERATOR_VERSION,
         "model_key": options.key(), "lanes": lanes, "numba": numba.__version__,
         "source_sha256": _generator_digest(), "law": name, "law_sha256": digest,
+        "math_mode": math_mode,
     })
 
 
 def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
-                  lanes: int = LANES, model: tuple[str, str] | None = None) -> str:
+                  lanes: int = LANES, model: tuple[str, str] | None = None,
+                  math_mode: str = "exact") -> str:
     """Text of the kernel module (module docstring): model block, law block, template parts.
 
     Parameters
@@ -319,10 +338,13 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
         Rollouts per vectorised block.
     model : (str, str), optional
         File name and text of the model's generated module (read here by default).
+    math_mode : {"exact", "fast"}
+        libm's ``sin``, ``cos``, ``tanh`` in the plant's equations, or
+        :mod:`ballbot.fastsim.vecmath`'s (:mod:`ballbot.fastsim.model_source`).
     """
-    from ballbot.fastsim.model_source import model_block, model_module_text
+    from ballbot.fastsim.model_source import FAST_IMPORT, model_block, model_module_text
 
-    key = kernel_key(options, law, lanes) if key is None else key
+    key = kernel_key(options, law, lanes, math_mode) if key is None else key
     model = model_module_text(options) if model is None else model
     parts, imports = _parts()
     codes = ", ".join(s.upper() for s in STATUSES)
@@ -333,30 +355,34 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
         "the\ntemplate files in ballbot/fastsim/kernel; do not edit. Delete the file to "
         'regenerate it.\n"""\n\n'
         + _import_lines([*ast.parse("from math import cos, sin, sqrt, tan, tanh").body,
+                         *(ast.parse(FAST_IMPORT).body if math_mode == "fast" else []),
                          *imports]) + "\n"
         + f"KEY = {key!r}\n"
         + f"{codes} = range({len(STATUSES)})  # ballbot.simulation.grid.STATUSES\n"
     )
     # the first part (compile options, small pieces) before the printed blocks, which use it
-    return "\n\n".join([header, parts[0], model_block(options, lanes, model), law.source(),
-                        *parts[1:]])
+    return "\n\n".join([header, parts[0], model_block(options, lanes, model, math_mode),
+                        law.source(), *parts[1:]])
 
 
 _KERNELS: dict[str, ModuleType] = {}
 
 
-def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int) -> str:
+def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int,
+                   math_mode: str = "exact") -> str:
     """File name prefix of a kernel module in the model cache."""
     return (f"fastsim_{options.ball_spin}_{'fric' if options.friction else 'nofric'}_{lanes}_"
-            f"{law.name}")
+            f"{law.name}" + ("" if math_mode == "exact" else f"_{math_mode}"))
 
 
-def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> ModuleType:
-    """The kernel module of ``options`` and ``law`` (memory, the disk cache, or generated now)."""
+def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
+                math_mode: str = "exact") -> ModuleType:
+    """The kernel module of ``options``, ``law`` and ``math_mode`` (memory, the disk cache, or
+    generated now)."""
     from ballbot.fastsim.model_source import model_module_text
     from ballbot.models import codegen
 
-    key = kernel_key(options, law, lanes)
+    key = kernel_key(options, law, lanes, math_mode)
     mod = _KERNELS.get(key)
     if mod is None:
         # The model modules are loaded before (the law's too: law.source() is read once and
@@ -364,14 +390,14 @@ def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES) -> Mo
         model = model_module_text(options)
         law.source()
         mod = codegen.load_or_generate(
-            _kernel_prefix(options, law, lanes), key,
-            lambda: kernel_source(options, law, key, lanes, model))
+            _kernel_prefix(options, law, lanes, math_mode), key,
+            lambda: kernel_source(options, law, key, lanes, model, math_mode))
         _KERNELS[key] = mod
     return mod
 
 
 def kernel_compiled(options: ModelOptions, law: KernelLaw, integrator: str,
-                    lanes: int = LANES) -> bool:
+                    lanes: int = LANES, math_mode: str = "exact") -> bool:
     """Whether a run with ``integrator`` finds the kernel compiled (in this process or in numba's
     disk cache); False: the next run generates and compiles it first (seconds).
 
@@ -381,13 +407,13 @@ def kernel_compiled(options: ModelOptions, law: KernelLaw, integrator: str,
     """
     from ballbot.models import codegen
 
-    key = kernel_key(options, law, lanes)
-    if key not in _KERNELS and not codegen.cache_path(_kernel_prefix(options, law, lanes),
-                                                      key).is_file():
+    key = kernel_key(options, law, lanes, math_mode)
+    prefix = _kernel_prefix(options, law, lanes, math_mode)
+    if key not in _KERNELS and not codegen.cache_path(prefix, key).is_file():
         return False
     entry = "run_block_rk4" if integrator == "rk4" else "run_one_rk45"
     try:
-        dispatcher = getattr(load_kernel(options, law, lanes), entry)
+        dispatcher = getattr(load_kernel(options, law, lanes, math_mode), entry)
         if dispatcher.signatures:
             return True
         return bool(dispatcher._cache._cache_file._load_index())

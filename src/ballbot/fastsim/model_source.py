@@ -19,6 +19,16 @@ from the model's generated module (:func:`ballbot.models.threed.numeric_module`)
   rollout and read like parameters;
 * ``external_jacobians(x, p)``: the Jacobians of a force and torque on the body
   (disturbances), and ``drive_jacobian(x, p)`` (the wheel speeds ``W A(q) q_dot``).
+
+Math modes (``math_mode``): ``"exact"`` prints libm's ``sin``, ``cos`` and ``tanh``, as the
+generated code calls them (the reference simulator's arithmetic); ``"fast"`` prints the
+arithmetic versions of :mod:`ballbot.fastsim.vecmath` instead (bounded error against libm), so
+that ``rhs_lanes`` computes them for all lanes in vector instructions: the trigonometric loop
+calls ``sin_reduced``/``cos_reduced`` (a second loop hands the rare ``|x| >= REDUCE_MAX`` to
+libm), the ``tanh`` loop ``tanh_fast``; ``rhs_one`` and ``rk4_step_one`` call ``sin_fast``,
+``cos_fast`` and ``tanh_fast``, the same values, so a block and its single runs agree bitwise in
+either mode. Only the plant's equations change; the parameter-only statements, the Jacobians and
+the controller's law keep libm.
 """
 
 from __future__ import annotations
@@ -37,6 +47,24 @@ JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True)'
 """The decorator line of the printed model functions."""
 _JIT_LINE = JIT_LINE
 _MATH_NAMES = {"sin", "cos", "tan", "tanh", "sqrt"}
+MATH_MODES = ("exact", "fast")
+"""The math modes of the printed model (module docstring); ``"exact"`` is the default."""
+# fast mode: the function printed for a libm call, in scalar code and in the lane loops
+_FAST_CALLS = {"sin": "sin_fast", "cos": "cos_fast", "tanh": "tanh_fast"}
+_FAST_LANE_CALLS = {"sin": "sin_reduced", "cos": "cos_reduced", "tanh": "tanh_fast"}
+FAST_IMPORT = ("from ballbot.fastsim.vecmath import REDUCE_MAX, cos_fast, cos_reduced, "
+               "sin_fast, sin_reduced, tanh_fast")
+"""The kernel module's import of the fast mode's functions."""
+
+
+def call_names(math_mode: str, lanes: bool = False) -> dict[str, str]:
+    """The printed name of each libm call of the generated code in ``math_mode`` (``lanes``:
+    in the vectorised loops of ``rhs_lanes``)."""
+    if math_mode == "exact":
+        return {}
+    if math_mode == "fast":
+        return dict(_FAST_LANE_CALLS if lanes else _FAST_CALLS)
+    raise ValueError(f"unknown math mode {math_mode!r} (one of {', '.join(MATH_MODES)})")
 
 
 class _Rhs:
@@ -107,32 +135,38 @@ def _unpack_lines(rhs: _Rhs, needed: set[str], lanes: int, indent: str) -> list[
     return out
 
 
-def rhs_one_source(rhs: _Rhs) -> str:
+def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     """``rhs_one(x, T, Q, p, dx)``: the generated ``rhs`` writing its outputs into ``dx``.
 
     The statements are printed critical path first (:func:`ballbot.fastsim.schedule.schedule`,
     the calls lifted into their own statements): the same arithmetic, bitwise the same values.
     """
-    from ballbot.fastsim.schedule import lift_calls, schedule
+    from ballbot.fastsim.schedule import RenameCalls, lift_calls, rename_calls, schedule
 
-    stmts = schedule(lift_calls(rhs.stmts))
+    stmts = rename_calls(schedule(lift_calls(rhs.stmts)), call_names(math_mode))
     lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
              '    """State derivative of one rollout (the generated rhs, scheduled)."""']
     needed = set().union(*(_names(s.value) for s in stmts),
                          *(_names(e) for e in rhs.outputs))
     lines += _unpack_lines(rhs, needed, 1, "    ")
     lines += ["    " + ast.unparse(s) for s in stmts]
-    lines += [f"    dx[{i}] = {ast.unparse(e)}" for i, e in enumerate(rhs.outputs)]
+    ren = RenameCalls(call_names(math_mode))
+    lines += [f"    dx[{i}] = {ast.unparse(ren.visit(copy.deepcopy(e)))}"
+              for i, e in enumerate(rhs.outputs)]
     return "\n".join(lines) + "\n"
 
 
-def rhs_lanes_source(rhs: _Rhs, lanes: int) -> tuple[str, int]:
+def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact") -> tuple[str, int]:
     """``rhs_lanes(x, T, Q, p, dx, W)`` for ``lanes`` rollouts, and the scratch rows it needs.
 
     Loops: (A) per lane, ``sin``/``cos`` of the inputs into W; (B) vectorised, every statement
     that does not depend on a ``tanh``; the ``tanh`` arguments and the values used later into W;
-    (T) per lane, the ``tanh``; (C) vectorised, the rest, and the outputs into ``dx``.
+    (T) per lane, the ``tanh``; (C) vectorised, the rest, and the outputs into ``dx``. In fast
+    mode (A) and (T) are vectorised too (:func:`call_names`), and (A) is followed by a loop
+    that recomputes with libm the lanes whose argument is beyond ``REDUCE_MAX``.
     """
+    lane_calls = call_names(math_mode, lanes=True)
+    scalar_calls = call_names(math_mode)
     trig: dict[tuple[str, str], int] = {}
     trig_args: dict[int, str] = {}
     scal: list[tuple[str, ast.expr]] = []
@@ -190,7 +224,16 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int) -> tuple[str, int]:
         need = set().union(*(_names(ast.parse(a, mode="eval")) for a in trig_args.values()))
         lines += _unpack_lines(rhs, need, L, ind)
         for (fname, arg), k in trig.items():
-            lines.append(f"{ind}{w(row_tr + k)} = {fname}({arg})")
+            lines.append(f"{ind}{w(row_tr + k)} = {lane_calls.get(fname, fname)}({arg})")
+        if lane_calls:  # the rare huge argument: libm, lane by lane
+            lines.append(f"    for j in range({L}):")
+            lines += _unpack_lines(rhs, need, L, ind)
+            for m, arg in enumerate(sorted({a for _, a in trig})):
+                lines.append(f"{ind}a_{m} = {arg}")
+                lines.append(f"{ind}if not abs(a_{m}) < REDUCE_MAX:")
+                for (fname, arg2), k in trig.items():
+                    if arg2 == arg:
+                        lines.append(f"{ind}    {w(row_tr + k)} = {fname}(a_{m})")
     # (B) everything that does not need a scalar call
     lines.append(f"    for j in range({L}):")
     need_b = set().union(*(_names(s.value) for s in pre), *(_names(a) for _, a in scal))
@@ -209,7 +252,10 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int) -> tuple[str, int]:
         # (T) the scalar calls, per lane
         lines.append(f"    for j in range({L}):")
         for k, (fname, _) in enumerate(scal):
-            lines.append(f"{ind}{w(row_sr + k)} = {fname}({w(row_sa + k)})")
+            # tanh_fast vectorises; sin/cos of a computed argument keep the branch to libm
+            name = lane_calls.get(fname, fname) if fname == "tanh" else scalar_calls.get(
+                fname, fname)
+            lines.append(f"{ind}{w(row_sr + k)} = {name}({w(row_sa + k)})")
         # (C) the rest
         lines.append(f"    for j in range({L}):")
         need_c = set().union(*(_names(s.value) for s in post), *(_names(e) for e in outputs))
@@ -263,7 +309,8 @@ def model_module_text(options: ModelOptions) -> tuple[str, str]:
     return path.name, path.read_text(encoding="utf-8")
 
 
-def model_block(options: ModelOptions, lanes: int, model: tuple[str, str]) -> str:
+def model_block(options: ModelOptions, lanes: int, model: tuple[str, str],
+                math_mode: str = "exact") -> str:
     """The model part of the kernel module: sizes, state indices and the printed functions.
 
     Parameters
@@ -273,6 +320,8 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str]) -> st
         Rollouts of a vectorised block.
     model : (str, str)
         File name and text of the model's generated module (:func:`model_module_text`).
+    math_mode : {"exact", "fast"}
+        libm's functions, or :mod:`ballbot.fastsim.vecmath`'s (module docstring).
     """
     from ballbot.fastsim.schedule import rk4_step_source
     from ballbot.models import threed
@@ -281,8 +330,9 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str]) -> st
     model_file, text = model
     n_p = len(threed.PARAMETER_NAMES)
     rhs = _Rhs(_function(text, "rhs"), n_p)
-    lanes_src, rows = rhs_lanes_source(rhs, lanes)
-    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE)
+    lanes_src, rows = rhs_lanes_source(rhs, lanes, math_mode)
+    step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE,
+                               call_names(math_mode))
     ext = ast.unparse(_function(text, "external_jacobians"))
     consts = (
         f"N_Q = {options.n_q}\nN_X = {options.n_x}\n"
@@ -295,8 +345,9 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str]) -> st
     )
     return (
         f"# Model: 3D ballbot, ball_spin={options.ball_spin!r}, friction={options.friction}; "
-        f"generated from {model_file}.\n"
-        + consts + "\n\n" + rhs.prepare_source() + "\n\n" + rhs_one_source(rhs) + "\n\n"
+        f"generated from {model_file}; math mode {math_mode!r}.\n"
+        + consts + "\n\n" + rhs.prepare_source() + "\n\n"
+        + rhs_one_source(rhs, math_mode) + "\n\n"
         + step_src + "\n\n"
         + lanes_src + "\n\n"
         + _JIT_LINE + "\n" + ext + "\n\n\n"

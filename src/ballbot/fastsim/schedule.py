@@ -137,6 +137,27 @@ def schedule(stmts: Sequence[ast.Assign]) -> list[ast.Assign]:
     return [stmts[i] for i in order]
 
 
+class RenameCalls(ast.NodeTransformer):
+    """Calls of the functions in ``mapping`` call the mapped name instead (same argument)."""
+
+    def __init__(self, mapping: dict[str, str]) -> None:
+        self.mapping = mapping
+
+    def visit_Call(self, node: ast.Call) -> ast.AST:
+        self.generic_visit(node)
+        if isinstance(node.func, ast.Name) and node.func.id in self.mapping:
+            node.func = ast.Name(id=self.mapping[node.func.id], ctx=ast.Load())
+        return node
+
+
+def rename_calls(stmts: list[ast.Assign], mapping: dict[str, str]) -> list[ast.Assign]:
+    """``stmts`` with the calls renamed by ``mapping`` (copies; the same list if it is empty)."""
+    if not mapping:
+        return stmts
+    ren = RenameCalls(mapping)
+    return [ren.visit(copy.deepcopy(s)) for s in stmts]
+
+
 class _Rename(ast.NodeTransformer):
     def __init__(self, mapping: dict[str, str]) -> None:
         self.mapping = mapping
@@ -147,14 +168,16 @@ class _Rename(ast.NodeTransformer):
 
 
 def rk4_step_source(stmts: Sequence[ast.Assign], outputs: Sequence[ast.expr],
-                    unpack: dict[str, tuple[str, int]], n_x: int, jit_line: str) -> str:
+                    unpack: dict[str, tuple[str, int]], n_x: int, jit_line: str,
+                    calls: dict[str, str] | None = None) -> str:
     """``rk4_step_one(x, T, Q, p, h, hh, h6, xn)``: one RK4 step of one rollout, scheduled.
 
     The four evaluations of ``rhs`` (``stmts`` and ``outputs``; ``unpack`` maps the input names
     to ``(array, index)``) at the stage states of ``run_block_rk4``'s RK4 step, and ``xn``, as one
     straight line in the order of :func:`schedule`. ``T`` and ``Q`` are the same for the four
     stages (no active disturbance); ``hh = 0.5 * h`` and ``h6 = h / 6.0`` as the template computes
-    them.
+    them. ``calls`` renames the lifted calls after scheduling (the math mode's functions,
+    :func:`ballbot.fastsim.model_source.call_names`).
     """
     if len(outputs) != n_x:
         raise RuntimeError(f"rhs has {len(outputs)} outputs, the state {n_x} entries")
@@ -193,6 +216,8 @@ def rk4_step_source(stmts: Sequence[ast.Assign], outputs: Sequence[ast.expr],
     for i in range(n_x):
         add(f"xn_{i} = s1_x_{i} + h6 * ({k1[i]} + 2.0 * {k2[i]} + 2.0 * {k3[i]} + {k4[i]})")
     seq = schedule(seq)
+    if calls:
+        seq = rename_calls(seq, calls)
     lines = [jit_line, "def rk4_step_one(x, T, Q, p, h, hh, h6, xn):",
              '    """One RK4 step of one rollout, T and Q constant (the 4 stages scheduled)."""']
     needed: Iterable[str] = set().union(*(_names(s.value) for s in seq))

@@ -21,7 +21,9 @@ Simulation backends
 ``(cases: Sequence[RunCase]) -> list[SimResult | BaseException]``, found by name in a table.
 ``"reference"`` runs :func:`ballbot.scenarios.run_scenario` per case; ``"fast"``
 (:func:`ballbot.fastsim.batch.sweep_backend`, imported when first used) receives whole chunks
-and runs the cases it can in the compiled loop, the others through ``"reference"``. Further
+and runs the cases it can in the compiled loop, the others through ``"reference"``;
+``"fast-vecmath"`` is the same with the compiled loop's ``fast`` math mode (vectorised
+``sin``, ``cos``, ``tanh`` within a few ulp of libm: docs/performance.md). Further
 backends can be added with :func:`register_backend`. :func:`run_sweep`'s default, ``"auto"``,
 is the backend already recorded in the results folder when resuming (a folder never mixes
 backends: their results agree to rounding, not bit for bit), else ``"fast"`` when numba can
@@ -103,15 +105,16 @@ def resolve_backend(name: str, recorded: str | None = None) -> str:
     Raises
     ------
     BallbotInputError
-        If the backend is unknown, or is ``"fast"`` and numba is not installed.
+        If the backend is unknown, or is ``"fast"`` or ``"fast-vecmath"`` and numba is not
+        installed.
     """
     if name == AUTO:
         name = recorded or ("fast" if fast_available() else "reference")
     get_backend(name)
-    if name == "fast" and not fast_available():
+    if name in ("fast", "fast-vecmath") and not fast_available():
         from ballbot.fastsim.compiled import INSTALL_HINT
 
-        raise BallbotInputError(f"simulation backend 'fast': {INSTALL_HINT}")
+        raise BallbotInputError(f"simulation backend '{name}': {INSTALL_HINT}")
     return name
 
 
@@ -158,8 +161,16 @@ def _fast_backend(cases: Sequence[RunCase]) -> list[Any]:
     return sweep_backend(cases, simulate_case)
 
 
+def _fast_vecmath_backend(cases: Sequence[RunCase]) -> list[Any]:
+    """As ``"fast"``, the compiled loop in its ``fast`` math mode (vectorised sin, cos, tanh)."""
+    from ballbot.fastsim.batch import sweep_backend
+
+    return sweep_backend(cases, simulate_case, math_mode="fast")
+
+
 register_backend("reference", _reference_backend)
 register_backend("fast", _fast_backend)
+register_backend("fast-vecmath", _fast_vecmath_backend)
 
 
 def _one_line(exc: BaseException) -> str:

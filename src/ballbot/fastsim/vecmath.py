@@ -1,0 +1,239 @@
+"""sin, cos and tanh in plain arithmetic, for the compiled loop's ``fast`` math mode.
+
+The ``exact`` mode (the default) calls libm, one call per value: glibc's bits, the reference
+simulator's to rounding. These functions compute the same three functions with multiplications,
+additions, one division (``tanh``) and selects only, so LLVM vectorises them across the 16 lanes
+of a block (``rhs_lanes``: 4 doubles per AVX2 instruction) instead of calling libm 16 times.
+Intel's SVML, the vector library numba can use, is not available to this numba: the pip wheel of
+llvmlite is built without the SVML patch (``llvmlite.binding.has_svml`` is False even with
+``icc_rt`` installed; docs/performance.md).
+
+Error bounds against libm (glibc; asserted in ``tests/test_vecmath.py`` over dense grids, random
+samples and the edge cases):
+
+* ``tanh_fast(x)``, every double ``x``: within ``TANH_ULPS`` units in the last place of libm's
+  ``tanh`` (x = 0 and the signs included; NaN gives NaN; |x| >= 22 gives +-1 as libm).
+* ``sin_reduced(x)``, ``cos_reduced(x)``, ``|x| < REDUCE_MAX``: within ``TRIG_ULPS`` units in
+  the last place of libm's result, or ``TRIG_ABS`` absolute, whichever is larger (the absolute
+  term matters only next to the zeros of sin and cos, where the argument reduction's rounding
+  is not relative to the result). ``sin_fast`` and ``cos_fast`` call libm beyond
+  ``REDUCE_MAX`` (and for inf and NaN), so the bound holds for every double.
+
+How: ``tanh(x) = sign(x) e / (e + 2)`` with ``e = expm1(2 |x|)``; ``expm1(y) = 2^k expm1(r) +
+(2^k - 1)`` with ``k = round(y / ln 2)`` and ``|r| <= ln(2) / 2`` (Cody-Waite: ``ln 2`` in two
+parts, the first with 32 bits so that ``k ln2_hi`` is exact), ``expm1(r)`` by its Taylor series
+to degree 13 (truncation below ``|r|^14 / 14! < 4.3e-18``, 0.02 ulp), ``2^k`` built from the
+bits of ``k`` by selects; ``|x|`` is clamped to 22, where ``tanh`` rounds to 1. ``sin`` and
+``cos``: ``x = n pi/2 + r`` with ``pi/2`` in three 33-bit parts and their tails (fdlibm's
+``__ieee754_rem_pio2`` for medium arguments, all three steps always: 151 bits of ``pi/2``, the
+reduced argument as a head and tail ``y0 + y1``), then fdlibm's kernels on ``[-pi/4, pi/4]``
+(``__kernel_sin``, ``__kernel_cos``: polynomials of degree 13 and 14 with error below 2^-58) and
+the quadrant ``n mod 4`` by selects. Rounding is IEEE (the kernel is compiled without
+``fastmath``), so a value is the same bits in a vector lane and in a scalar call: a block and
+its single runs agree bitwise in ``fast`` mode too.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+# error_model="numpy": no zero-division check (it would stop the vectoriser); no division here
+# can be by zero (e + 2 >= 2).
+_JIT = dict(cache=True, error_model="numpy", nogil=True)
+
+TANH_ULPS = 4
+"""Largest difference of :func:`tanh_fast` from libm's ``tanh`` [ulp of libm's result]."""
+TRIG_ULPS = 2
+"""Largest difference of :func:`sin_fast`, :func:`cos_fast` from libm [ulp of its result] ..."""
+TRIG_ABS = 2.0 ** -60
+"""... or this absolute difference, whichever is larger (next to the zeros)."""
+REDUCE_MAX = 1.0e6
+"""Below this ``|x|`` [rad] sin and cos reduce the argument in arithmetic (fdlibm's medium
+range is 2^20 pi/2 = 1.65e6); above, and for inf and NaN, they call libm."""
+
+_ROUND = 6755399441055744.0  # 1.5 * 2^52: (v + _ROUND) - _ROUND rounds v to an integer (|v| < 2^51)
+
+# tanh
+_TANH_CLAMP = 22.0  # 1 - tanh(22) = 1.6e-19 < 2^-54: tanh rounds to 1 beyond
+_INV_LN2 = 1.44269504088896338700e00
+_LN2_HI = 6.93147180369123816490e-01  # 32 bits: k * _LN2_HI is exact for k < 2^21
+_LN2_LO = 1.90821492927058770002e-10
+_E2, _E3, _E4, _E5, _E6, _E7 = (1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040)
+_E8, _E9, _E10, _E11 = 1.0 / 40320, 1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800
+_E12, _E13 = 1.0 / 479001600, 1.0 / 6227020800
+
+# sin, cos: fdlibm (e_rem_pio2.c, k_sin.c, k_cos.c; Sun Microsystems, freely redistributable)
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
+_PIO2_2 = 6.07710050630396597660e-11  # next 33 bits
+_PIO2_2T = 2.02226624879595063154e-21  # pi/2 - (_PIO2_1 + _PIO2_2)
+_PIO2_3 = 2.02226624871116645580e-21  # next 33 bits
+_PIO2_3T = 8.47842766036889956997e-32  # pi/2 - (_PIO2_1 + _PIO2_2 + _PIO2_3)
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+
+
+@njit(**_JIT)
+def tanh_fast(x):
+    """tanh(x) within :data:`TANH_ULPS` of libm, for every double (no call, no branch)."""
+    a = abs(x)
+    a = _TANH_CLAMP if a > _TANH_CLAMP else a  # NaN stays NaN
+    y = a + a
+    kf = (y * _INV_LN2 + _ROUND) - _ROUND  # k in [0, 64]
+    r = (y - kf * _LN2_HI) - kf * _LN2_LO  # the first difference is exact (Sterbenz)
+    p = _E12 + r * _E13
+    p = _E11 + r * p
+    p = _E10 + r * p
+    p = _E9 + r * p
+    p = _E8 + r * p
+    p = _E7 + r * p
+    p = _E6 + r * p
+    p = _E5 + r * p
+    p = _E4 + r * p
+    p = _E3 + r * p
+    p = _E2 + r * p
+    u = r + (r * r) * p  # expm1(r)
+    # s = 2^k from the bits of k (exact powers of two)
+    s = 1.0
+    t = kf
+    c = t >= 64.0
+    s = s * (18446744073709551616.0 if c else 1.0)
+    t = t - (64.0 if c else 0.0)
+    c = t >= 32.0
+    s = s * (4294967296.0 if c else 1.0)
+    t = t - (32.0 if c else 0.0)
+    c = t >= 16.0
+    s = s * (65536.0 if c else 1.0)
+    t = t - (16.0 if c else 0.0)
+    c = t >= 8.0
+    s = s * (256.0 if c else 1.0)
+    t = t - (8.0 if c else 0.0)
+    c = t >= 4.0
+    s = s * (16.0 if c else 1.0)
+    t = t - (4.0 if c else 0.0)
+    c = t >= 2.0
+    s = s * (4.0 if c else 1.0)
+    t = t - (2.0 if c else 0.0)
+    s = s * (2.0 if t >= 1.0 else 1.0)
+    e = s * u + (s - 1.0)  # expm1(y)
+    return math.copysign(e / (e + 2.0), x)
+
+
+@njit(**_JIT)
+def _reduce(x):
+    """(n mod 4, y0, y1): x = n pi/2 + y0 + y1, |y0 + y1| <= pi/4 (fdlibm, |x| < 2^20 pi/2)."""
+    fn = (x * _INV_PIO2 + _ROUND) - _ROUND
+    r = x - fn * _PIO2_1  # exact
+    t = r
+    w = fn * _PIO2_2
+    r = t - w
+    w = fn * _PIO2_2T - ((t - r) - w)
+    t = r
+    w = fn * _PIO2_3
+    r = t - w
+    w = fn * _PIO2_3T - ((t - r) - w)
+    y0 = r - w
+    y1 = (r - y0) - w
+    m = ((fn - 1.5) * 0.25 + _ROUND) - _ROUND  # floor(fn / 4), exact
+    return fn - 4.0 * m, y0, y1
+
+
+@njit(**_JIT)
+def _kernel_sin(x, y):
+    """sin(x + y), |x + y| <= pi/4, y the tail (fdlibm's __kernel_sin)."""
+    z = x * x
+    w = z * z
+    r = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+    v = z * x
+    return x - ((z * (0.5 * y - v * r) - y) - v * _S1)
+
+
+@njit(**_JIT)
+def _kernel_cos(x, y):
+    """cos(x + y), |x + y| <= pi/4, y the tail (fdlibm's __kernel_cos, 2008 version)."""
+    z = x * x
+    w = z * z
+    r = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    return w + (((1.0 - w) - hz) + (z * r - x * y))
+
+
+@njit(**_JIT)
+def sin_reduced(x):
+    """sin(x) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
+    q, y0, y1 = _reduce(x)
+    s = _kernel_sin(y0, y1)
+    c = _kernel_cos(y0, y1)
+    v = c if (q == 1.0) | (q == 3.0) else s
+    return -v if q >= 2.0 else v
+
+
+@njit(**_JIT)
+def cos_reduced(x):
+    """cos(x) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
+    q, y0, y1 = _reduce(x)
+    s = _kernel_sin(y0, y1)
+    c = _kernel_cos(y0, y1)
+    v = s if (q == 1.0) | (q == 3.0) else c
+    return -v if (q == 1.0) | (q == 2.0) else v
+
+
+@njit(**_JIT)
+def sin_fast(x):
+    """sin(x) for every double: :func:`sin_reduced`, or libm beyond :data:`REDUCE_MAX`."""
+    if abs(x) < REDUCE_MAX:
+        return sin_reduced(x)
+    return math.sin(x)
+
+
+@njit(**_JIT)
+def cos_fast(x):
+    """cos(x) for every double: :func:`cos_reduced`, or libm beyond :data:`REDUCE_MAX`."""
+    if abs(x) < REDUCE_MAX:
+        return cos_reduced(x)
+    return math.cos(x)
+
+
+@njit(**_JIT)
+def apply(kind, x, out):
+    """out[i] = f(x[i]) for the arrays of a test or benchmark: kind 0 tanh_fast, 1 sin_fast,
+    2 cos_fast, 3 sin_reduced, 4 cos_reduced, 5 libm tanh, 6 libm sin, 7 libm cos (the loops
+    over the arithmetic ones vectorise as in the kernel)."""
+    n = x.shape[0]
+    if kind == 0:
+        for i in range(n):
+            out[i] = tanh_fast(x[i])
+    elif kind == 1:
+        for i in range(n):
+            out[i] = sin_fast(x[i])
+    elif kind == 2:
+        for i in range(n):
+            out[i] = cos_fast(x[i])
+    elif kind == 3:
+        for i in range(n):
+            out[i] = sin_reduced(x[i])
+    elif kind == 4:
+        for i in range(n):
+            out[i] = cos_reduced(x[i])
+    elif kind == 5:
+        for i in range(n):
+            out[i] = math.tanh(x[i])
+    elif kind == 6:
+        for i in range(n):
+            out[i] = math.sin(x[i])
+    else:
+        for i in range(n):
+            out[i] = math.cos(x[i])
