@@ -9,15 +9,22 @@ llvmlite is built without the SVML patch (``llvmlite.binding.has_svml`` is False
 ``icc_rt`` installed; docs/performance.md).
 
 Error bounds against libm (glibc; asserted in ``tests/test_vecmath.py`` over dense grids, random
-samples and the edge cases):
+samples, the points next to the multiples of pi/2 and the edge cases), in units in the last place
+(ulp) of the larger of the two results:
 
-* ``tanh_fast(x)``, every double ``x``: within ``TANH_ULPS`` units in the last place of libm's
-  ``tanh`` (x = 0 and the signs included; NaN gives NaN; |x| >= 22 gives +-1 as libm).
-* ``sin_reduced(x)``, ``cos_reduced(x)``, ``|x| < REDUCE_MAX``: within ``TRIG_ULPS`` units in
-  the last place of libm's result, or ``TRIG_ABS`` absolute, whichever is larger (the absolute
-  term matters only next to the zeros of sin and cos, where the argument reduction's rounding
-  is not relative to the result). ``sin_fast`` and ``cos_fast`` call libm beyond
-  ``REDUCE_MAX`` (and for inf and NaN), so the bound holds for every double.
+* ``tanh_fast(x)``, every double ``x``: within :data:`TANH_ULPS` (5) of libm's ``tanh`` (the
+  sign of zero included; NaN gives NaN; ``|x| >= 22`` gives +-1 as libm). Derivation: the
+  relative error against the true tanh is below 2.5 * 2^-53 (``expm1(r)`` within 0.92 * 2^-53,
+  ``e`` within 1.8 * 2^-53 where ``k = 1`` and 0.92 * 2^-53 where ``k = 0``, damped by
+  ``2 / (e + 2)``, then the rounding of ``e + 2`` and of the division), glibc's ``tanh`` is
+  documented within 2 ulp; measured: 2.50 ulp from the true value (glibc's: 2.13), 4 ulp from
+  glibc's.
+* ``sin_reduced(x)``, ``cos_reduced(x)``, ``|x| < REDUCE_MAX``: within :data:`TRIG_ULPS` (2)
+  of libm's result (fdlibm's reduction is exact to far below an ulp of the result in this
+  range, next to the zeros too, and its kernels are below 1 ulp; glibc's sin and cos are
+  correctly rounded but for 0.52 ulp; measured: 1.48 ulp from the true value, 2 from glibc's,
+  and 0 at the doubles next to the multiples of pi/2). ``sin_fast`` and ``cos_fast`` call libm
+  beyond ``REDUCE_MAX`` (and for inf and NaN), so the bound holds for every double.
 
 How: ``tanh(x) = sign(x) e / (e + 2)`` with ``e = expm1(2 |x|)``; ``expm1(y) = 2^k expm1(r) +
 (2^k - 1)`` with ``k = round(y / ln 2)`` and ``|r| <= ln(2) / 2`` (Cody-Waite: ``ln 2`` in two
@@ -43,12 +50,10 @@ from numba import njit
 # can be by zero (e + 2 >= 2).
 _JIT = dict(cache=True, error_model="numpy", nogil=True)
 
-TANH_ULPS = 4
-"""Largest difference of :func:`tanh_fast` from libm's ``tanh`` [ulp of libm's result]."""
+TANH_ULPS = 5
+"""Largest difference of :func:`tanh_fast` from libm's ``tanh`` [ulp] (module docstring)."""
 TRIG_ULPS = 2
-"""Largest difference of :func:`sin_fast`, :func:`cos_fast` from libm [ulp of its result] ..."""
-TRIG_ABS = 2.0 ** -60
-"""... or this absolute difference, whichever is larger (next to the zeros)."""
+"""Largest difference of :func:`sin_fast`, :func:`cos_fast` from libm [ulp]."""
 REDUCE_MAX = 1.0e6
 """Below this ``|x|`` [rad] sin and cos reduce the argument in arithmetic (fdlibm's medium
 range is 2^20 pi/2 = 1.65e6); above, and for inf and NaN, they call libm."""

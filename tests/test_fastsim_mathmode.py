@@ -1,0 +1,171 @@
+"""The compiled loop's math modes: ``exact`` (libm, the default) and ``fast`` (vecmath).
+
+The error bounds of the fast functions against libm (ballbot.fastsim.vecmath: TANH_ULPS,
+TRIG_ULPS, in ulp of the larger result) are asserted over the whole range the model can give
+them: tanh takes a slip speed over the smoothing velocity (any double: a fall or a divergence
+drives the speeds anywhere), sin and cos take the roll, pitch and yaw angles (the yaw is not
+wrapped and grows without bound when the robot spins, so the whole double range again, with the
+argument reduction to check up to REDUCE_MAX and libm beyond it). Whole rollouts in fast mode:
+their difference from exact mode is asserted against a bound ten times the one observed
+(docs/performance.md gives the measured differences).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+
+import numpy as np
+import pytest
+
+numba = pytest.importorskip("numba")
+
+from ballbot.errors import BallbotInputError  # noqa: E402
+from ballbot.fastsim import simulate_batch, simulate_fast, vecmath  # noqa: E402
+from ballbot.fastsim.batch import sweep_backend  # noqa: E402
+
+_TANH, _SIN, _COS, _SIN_R, _COS_R, _LIBM_TANH, _LIBM_SIN, _LIBM_COS = range(8)
+
+
+def _ulps(fast, libm):
+    """|fast - libm| in ulp of the larger of the two (0 where both are equal, NaN included)."""
+    same = (fast == libm) | (np.isnan(fast) & np.isnan(libm))
+    ulp = np.spacing(np.maximum(np.abs(fast), np.abs(libm)))
+    with np.errstate(invalid="ignore"):
+        return np.where(same, 0.0, np.abs(fast - libm) / ulp)
+
+
+def _both(kind, libm_kind, x):
+    x = np.ascontiguousarray(x, dtype=float)
+    fast, ref = np.empty_like(x), np.empty_like(x)
+    vecmath.apply(kind, x, fast)
+    vecmath.apply(libm_kind, x, ref)
+    return fast, ref
+
+
+def test_tanh_fast_is_within_its_bound_of_libm_everywhere():
+    rng = np.random.default_rng(0)
+    tiny = np.nextafter(0.0, 1.0)
+    k_edges = (np.arange(66) + 0.5) * math.log(2.0) / 2.0  # where k = round(2|x| / ln 2) steps
+    special = np.array([0.0, tiny, 1e-300, 2.2e-308, 1e-16, 0.5, 1.0, 22.0,
+                        np.nextafter(22.0, 0.0), np.nextafter(22.0, 30.0), 19.0, 1e300,
+                        np.finfo(float).max, np.inf])
+    x = np.concatenate([
+        np.linspace(-25.0, 25.0, 1_000_001),          # dense over the whole curve
+        rng.standard_normal(500_000) * 3.0,           # where the friction law lives
+        np.exp(rng.uniform(-745.0, 709.0, 300_000)),  # every magnitude, subnormals included
+        k_edges, np.nextafter(k_edges, 0.0), np.nextafter(k_edges, 30.0), special,
+    ])
+    x = np.concatenate([x, -x])
+    fast, libm = _both(_TANH, _LIBM_TANH, x)
+    worst = _ulps(fast, libm)
+    assert worst.max() <= vecmath.TANH_ULPS, x[np.argmax(worst)]
+    assert np.array_equal(np.signbit(fast), np.signbit(libm))  # -0.0 stays -0.0
+    nan_fast, nan_libm = _both(_TANH, _LIBM_TANH, [np.nan])
+    assert np.isnan(nan_fast[0]) and np.isnan(nan_libm[0])
+
+
+@pytest.mark.parametrize("kind, libm_kind", [(_SIN, _LIBM_SIN), (_COS, _LIBM_COS)])
+def test_sin_cos_fast_are_within_their_bound_of_libm_everywhere(kind, libm_kind):
+    rng = np.random.default_rng(1)
+    big = vecmath.REDUCE_MAX
+    n = np.arange(-int(big / (math.pi / 2)), int(big / (math.pi / 2)) + 1, 97)
+    near = np.longdouble(n) * (np.arctan(np.longdouble(1.0)) * 2)  # next to n pi/2 (to 1e-19)
+    near = near.astype(float)
+    x = np.concatenate([
+        np.linspace(-20.0, 20.0, 1_000_001),                  # tilt and a few turns of yaw
+        rng.uniform(-big, big, 500_000),                      # the yaw of a long spin
+        near, np.nextafter(near, np.inf), np.nextafter(near, -np.inf),
+        np.exp(rng.uniform(-745.0, 709.0, 100_000)),          # every magnitude (libm beyond)
+        [0.0, np.nextafter(0.0, 1.0), np.pi / 4, np.nextafter(big, 0.0), big, 1e300,
+         np.finfo(float).max, np.inf],
+    ])
+    x = np.concatenate([x, -x])
+    fast, libm = _both(kind, libm_kind, x)
+    worst = _ulps(fast, libm)
+    assert worst.max() <= vecmath.TRIG_ULPS, x[np.argmax(worst)]
+    # the vectorising form (no branch to libm) is the same function below REDUCE_MAX
+    inside = np.abs(x) < big
+    reduced, _ = _both(kind + 2, libm_kind, x[inside])
+    assert np.array_equal(reduced, fast[inside])
+    nan_fast, _ = _both(kind, libm_kind, [np.nan])
+    assert np.isnan(nan_fast[0])
+
+
+def test_exact_is_the_default_math_mode_everywhere():
+    """simulate_fast, simulate_batch and the sweep backend default to exact mode, and the exact
+    kernel module calls libm only (none of vecmath's functions)."""
+    for fn in (simulate_fast, simulate_batch, sweep_backend):
+        assert inspect.signature(fn).parameters["math_mode"].default == "exact"
+    from ballbot.fastsim.batch import controller_law, fast_controller
+    from ballbot.fastsim.compiled import kernel_source
+    from ballbot.models.threed import Ballbot3D
+    from ballbot.robotfile import load_robot
+
+    robot = load_robot("pham-ball-segway")
+    plant = Ballbot3D(robot)
+    from ballbot.controllers.registry import make_controller
+
+    law = controller_law(fast_controller(make_controller(robot, "lqr", dt=0.01), robot))[0]
+    exact = kernel_source(plant.options, law, key="k")
+    assert exact == kernel_source(plant.options, law, key="k", math_mode="exact")
+    fast = kernel_source(plant.options, law, key="k", math_mode="fast")
+    for name in ("sin_fast", "cos_fast", "tanh_fast", "sin_reduced", "cos_reduced", "vecmath"):
+        assert name not in exact
+        assert name in fast
+    # in fast mode the model functions call libm only in the lanes' fix-up for huge angles
+    model = fast[fast.index("def rhs_one"):fast.index("def external_jacobians")]
+    assert "= sin(" not in model.replace("= sin(a_", "")
+    assert "= cos(" not in model.replace("= cos(a_", "") and "tanh(" not in model.replace(
+        "tanh_fast(", "")
+
+
+def test_unknown_math_mode_is_one_line_error():
+    from ballbot.models.threed import Ballbot3D
+    from ballbot.robotfile import load_robot
+
+    robot = load_robot("pham-ball-segway")
+    with pytest.raises(BallbotInputError, match="math_mode 'vector' is not known"):
+        simulate_batch(Ballbot3D(robot), None, x0=np.zeros(10), t_final=1.0, math_mode="vector")
+
+
+def test_sweeps_can_choose_the_fast_math_mode():
+    from ballbot.sweep import backend_names, resolve_backend
+
+    assert "fast-vecmath" in backend_names()
+    assert resolve_backend("fast-vecmath") == "fast-vecmath"
+    assert resolve_backend("auto") == "fast"  # the default stays exact
+
+
+@pytest.mark.slow  # compiles the fast-mode kernel (about a minute)
+def test_fast_mode_rollouts_stay_next_to_exact_and_blocks_equal_single_runs():
+    """Fast mode: a block of lanes and the single runs agree bitwise (the same functions in
+    vector and scalar code), and the trajectories stay within 1e-9 of exact mode over 5 s of
+    Pham's robot with friction from random tilts and yaws beyond +-pi (observed ~1e-13)."""
+    from ballbot.controllers.registry import make_controller
+    from ballbot.models.threed import Ballbot3D
+    from ballbot.params import Friction
+    from ballbot.robotfile import load_robot
+
+    pham = load_robot("pham-ball-segway")
+    rough = dataclasses.replace(pham, friction=Friction(
+        ball_ground_viscous=0.5, ball_ground_coulomb=1.0, ball_body_viscous=0.1,
+        ball_body_coulomb=0.05, smoothing_velocity=0.01))
+    plant = Ballbot3D(rough)
+    ctrl = make_controller(rough, "pham-double-loop", dt=0.015)
+    rng = np.random.default_rng(4)
+    n = 18  # a block of 16 and two lone runs
+    x0 = np.zeros((n, 10))
+    x0[:, 2:4] = rng.uniform(-0.1, 0.1, (n, 2))
+    x0[:, 4] = rng.uniform(-20.0, 20.0, n)
+    kw = dict(x0=x0, t_final=5.0, record=True)
+    fast = simulate_batch(plant, ctrl, math_mode="fast", **kw)
+    exact = simulate_batch(plant, ctrl, **kw)
+    assert fast.settings["math_mode"] == "fast" and exact.settings["math_mode"] == "exact"
+    assert list(fast.status_names) == list(exact.status_names)
+    assert np.max(np.abs(fast.states - exact.states)) < 1e-9
+    assert not np.array_equal(fast.states, exact.states)  # the mode changes the bits
+    for i in (0, 15, 17):
+        single = simulate_fast(plant, ctrl, x0=x0[i], t_final=5.0, math_mode="fast")
+        np.testing.assert_array_equal(fast.result(i).states, single.states)
