@@ -15,6 +15,10 @@ pitch, 10 s, 1 ms integration steps, 15 ms control):
 * ``fast-rk4`` (``simulate_fast``: the whole call and the compiled loop alone), ``fast-rk45``;
 * ``batch-N``: ``simulate_batch`` with N rollouts (random initial tilts and yaw) on all cores,
   and on one thread;
+* ``[math fast]`` rows: the compiled loop and the batches again in the ``fast`` math mode
+  (``math_mode="fast"``: vectorised sin, cos, tanh; ``ballbot.fastsim.vecmath``), timed
+  alternately with the exact rows, each with ``speedup_vs_exact`` (the ratio of the two in this
+  process) and the largest final-state difference from exact mode;
 * ``mujoco RK4``, ``mujoco Euler``: MuJoCo stepped from Python (1 ms; RK4, and MuJoCo's default
   semi-implicit Euler) under the compiled controller, on the equivalent MuJoCo model of
   :mod:`ballbot.crosscheck`, when ``mujoco`` is importable (``pip install
@@ -82,6 +86,24 @@ def _best(fn: Any, repeats: int) -> tuple[float, Any]:
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def _best_modes(run: Any, repeats: int) -> dict[str, tuple[float, Any]]:
+    """Best compiled-loop time (``BatchResult.wall_s``) and last result of ``run(mode)`` per
+    math mode, the modes alternating (the machine may be shared: a load change hits both)."""
+    best: dict[str, tuple[float, Any]] = {}
+    for _ in range(repeats):
+        for mode in ("exact", "fast"):
+            res = run(mode)
+            if mode not in best or res.wall_s < best[mode][0]:
+                best[mode] = (res.wall_s, res)
+    return best
+
+
+def _loop(simulate_batch: Any, plant: Any, ctrl: Any, x0: np.ndarray, mode: str,
+          **kw: Any) -> Any:
+    """The benchmark's rollouts from ``x0`` in math mode ``mode``."""
+    return simulate_batch(plant, ctrl, x0=x0, t_final=T_FINAL, math_mode=mode, **kw)
 
 
 def setup(friction: bool = True) -> dict[str, Any]:
@@ -290,9 +312,17 @@ def main(argv: list[str] | None = None) -> int:
         wall, fast = _best(partial(simulate_fast, plant, ctrl, x0=x0, t_final=T_FINAL),
                            args.repeats)
         add("fast rk4, simulate_fast call" + tag, wall, T_FINAL)
-        wall = min(simulate_batch(plant, ctrl, x0=x0, t_final=T_FINAL, parallel=False).wall_s
-                   for _ in range(args.repeats))
-        add("fast rk4, compiled loop only" + tag, wall, T_FINAL)
+        simulate_fast(plant, ctrl, x0=x0, t_final=0.1, math_mode="fast")
+        walls = _best_modes(partial(_loop, simulate_batch, plant, ctrl, x0, parallel=False),
+                            args.repeats)
+        add("fast rk4, compiled loop only" + tag, walls["exact"][0], T_FINAL)
+        exact_row = rows[-1]
+        add("fast rk4, compiled loop only [math fast]" + tag, walls["fast"][0], T_FINAL,
+            speedup_vs_exact=walls["exact"][0] / walls["fast"][0],
+            max_abs_x_end_diff_vs_exact=float(np.max(np.abs(walls["fast"][1].x_end
+                                                            - walls["exact"][1].x_end))))
+        rows.append(rows.pop(-2))  # the exact row last, as the rows below expect
+        assert rows[-1] is exact_row
         if friction:
             # the trajectories at the control samples: RK4 vs RK4 (rounding) and vs the
             # error-controlled reference path (the integration error of RK4 at 1 ms)
@@ -312,13 +342,18 @@ def main(argv: list[str] | None = None) -> int:
             xs[:, 2:4] = np.radians(rng.uniform(-3.0, 3.0, (n, 2)))
             xs[:, 4] = rng.uniform(-math.pi, math.pi, n)
             simulate_batch(plant, ctrl, x0=xs[:32], t_final=0.1)
+            simulate_batch(plant, ctrl, x0=xs[:32], t_final=0.1, math_mode="fast")
             for threads in (default_threads(), 1):
-                progress(f"timing batch N={n} on {threads} thread(s)" + tag)
-                wall = min(simulate_batch(plant, ctrl, x0=xs, t_final=T_FINAL,
-                                          threads=threads).wall_s
-                           for _ in range(max(1, args.repeats // 2)))
-                add(f"batch N={n}, {threads} thread{'s' if threads > 1 else ''}" + tag, wall,
-                    T_FINAL, rollouts=n)
+                progress(f"timing batch N={n} on {threads} thread(s), exact and fast math"
+                         + tag)
+                walls = _best_modes(partial(_loop, simulate_batch, plant, ctrl, xs,
+                                            threads=threads), max(1, args.repeats // 2))
+                label = f"batch N={n}, {threads} thread{'s' if threads > 1 else ''}"
+                add(label + tag, walls["exact"][0], T_FINAL, rollouts=n)
+                add(label + " [math fast]" + tag, walls["fast"][0], T_FINAL, rollouts=n,
+                    speedup_vs_exact=walls["exact"][0] / walls["fast"][0],
+                    max_abs_x_end_diff_vs_exact=float(np.max(np.abs(
+                        walls["fast"][1].x_end - walls["exact"][1].x_end))))
         if not friction:  # the MuJoCo model is the frictionless robot (ballbot.crosscheck)
             progress("timing MuJoCo (RK4 and Euler), when it is installed" + tag)
             mj = mujoco_path(s, T_FINAL, max(2, args.repeats // 2))
