@@ -32,7 +32,8 @@ parts, the first with 32 bits so that ``k ln2_hi`` is exact), ``expm1(r)`` by it
 to degree 13 (truncation below ``|r|^14 / 14! < 4.3e-18``, 0.02 ulp; Estrin's scheme),
 ``2^k`` from the bits of ``k`` (each found by rounding, then selects and a product tree);
 ``|x|`` is clamped to 22, where ``tanh`` rounds to 1. ``sin`` and ``cos``: ``x = n pi/2 + r``
-with ``pi/2`` in three 33-bit parts and their tails (fdlibm's ``__ieee754_rem_pio2`` for medium arguments, all three steps always: 151 bits of ``pi/2``, the
+with ``pi/2`` in three 33-bit parts and their tails (fdlibm's ``__ieee754_rem_pio2``
+for medium arguments, all three steps always: 151 bits of ``pi/2``, the
 reduced argument as a head and tail ``y0 + y1``), then fdlibm's kernels on ``[-pi/4, pi/4]``
 (``__kernel_sin``, ``__kernel_cos``: polynomials of degree 13 and 14 with error below 2^-58) and
 the quadrant ``n mod 4`` by selects. Rounding is IEEE (the kernel is compiled without
