@@ -85,10 +85,13 @@ def test_sin_cos_fast_are_within_their_bound_of_libm_everywhere(kind, libm_kind)
     fast, libm = _both(kind, libm_kind, x)
     worst = _ulps(fast, libm)
     assert worst.max() <= vecmath.TRIG_ULPS, x[np.argmax(worst)]
-    # the vectorising form (no branch to libm) is the same function below REDUCE_MAX
+    # the vectorising form (no branch to libm) is the same function below REDUCE_MAX, and
+    # sincos_fast (the lone rollout's pairs) gives sin_fast's and cos_fast's bits
     inside = np.abs(x) < big
     reduced, _ = _both(kind + 2, libm_kind, x[inside])
     assert np.array_equal(reduced, fast[inside])
+    pair, _ = _both(8 if kind == _SIN else 9, libm_kind, x)
+    assert np.array_equal(pair, fast, equal_nan=True)
     nan_fast, _ = _both(kind, libm_kind, [np.nan])
     assert np.isnan(nan_fast[0])
 

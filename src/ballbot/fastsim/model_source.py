@@ -25,8 +25,9 @@ generated code calls them (the reference simulator's arithmetic); ``"fast"`` pri
 arithmetic versions of :mod:`ballbot.fastsim.vecmath` instead (bounded error against libm), so
 that ``rhs_lanes`` computes them for all lanes in vector instructions: the trigonometric loop
 calls ``sin_reduced``/``cos_reduced`` (a second loop hands the rare ``|x| >= REDUCE_MAX`` to
-libm), the ``tanh`` loop ``tanh_fast``; ``rhs_one`` and ``rk4_step_one`` call ``sin_fast``,
-``cos_fast`` and ``tanh_fast``, the same values, so a block and its single runs agree bitwise in
+libm), the ``tanh`` loop ``tanh_fast``; ``rhs_one`` and ``rk4_step_one`` call ``sincos_fast``
+(for the sine and cosine of one angle), ``sin_fast``, ``cos_fast`` and ``tanh_fast``, the same
+values, so a block and its single runs agree bitwise in
 either mode. Only the plant's equations change; the parameter-only statements, the Jacobians and
 the controller's law keep libm.
 """
@@ -53,7 +54,7 @@ MATH_MODES = ("exact", "fast")
 _FAST_CALLS = {"sin": "sin_fast", "cos": "cos_fast", "tanh": "tanh_fast"}
 _FAST_LANE_CALLS = {"sin": "sin_reduced", "cos": "cos_reduced", "tanh": "tanh_fast"}
 FAST_IMPORT = ("from ballbot.fastsim.vecmath import REDUCE_MAX, cos_fast, cos_reduced, "
-               "sin_fast, sin_reduced, tanh_fast")
+               "sin_fast, sin_reduced, sincos_fast, tanh_fast")
 """The kernel module's import of the fast mode's functions."""
 
 
@@ -141,9 +142,18 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     The statements are printed critical path first (:func:`ballbot.fastsim.schedule.schedule`,
     the calls lifted into their own statements): the same arithmetic, bitwise the same values.
     """
-    from ballbot.fastsim.schedule import RenameCalls, lift_calls, rename_calls, schedule
+    from ballbot.fastsim.schedule import (
+        RenameCalls,
+        fuse_pairs,
+        lift_calls,
+        rename_calls,
+        schedule,
+    )
 
-    stmts = rename_calls(schedule(lift_calls(rhs.stmts)), call_names(math_mode))
+    calls = call_names(math_mode)
+    stmts = rename_calls(schedule(lift_calls(rhs.stmts)), calls)
+    if calls:  # the sine and cosine of one angle: one reduction, both kernels
+        stmts = fuse_pairs(stmts, calls["sin"], calls["cos"], "sincos_fast")
     lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
              '    """State derivative of one rollout (the generated rhs, scheduled)."""']
     needed = set().union(*(_names(s.value) for s in stmts),

@@ -158,6 +158,42 @@ def rename_calls(stmts: list[ast.Assign], mapping: dict[str, str]) -> list[ast.A
     return [ren.visit(copy.deepcopy(s)) for s in stmts]
 
 
+def fuse_pairs(stmts: list[ast.Assign], sin: str, cos: str, both: str) -> list[ast.Assign]:
+    """Each ``a = sin(v)`` and ``b = cos(v)`` of one argument as ``a, b = both(v)``, where the
+    first of the two stood (the argument is defined there; the second's users come after it)."""
+    def call(s: ast.Assign) -> tuple[str, str] | None:
+        v = s.value
+        if (isinstance(v, ast.Call) and isinstance(v.func, ast.Name) and v.func.id in (sin, cos)
+                and len(v.args) == 1):
+            return v.func.id, ast.unparse(v.args[0])
+        return None
+
+    by_arg: dict[str, dict[str, int]] = {}
+    for i, s in enumerate(stmts):
+        c = call(s)
+        if c is not None:
+            by_arg.setdefault(c[1], {})[c[0]] = i
+    out: list[ast.Assign] = []
+    drop: set[int] = set()
+    fused: dict[int, ast.Assign] = {}
+    for pair in by_arg.values():
+        if sin in pair and cos in pair:
+            i, j = pair[sin], pair[cos]
+            value = ast.Call(func=ast.Name(id=both, ctx=ast.Load()),
+                             args=[copy.deepcopy(stmts[i].value.args[0])],  # type: ignore
+                             keywords=[])
+            target = ast.Tuple(elts=[ast.Name(id=_target(stmts[i]), ctx=ast.Store()),
+                                     ast.Name(id=_target(stmts[j]), ctx=ast.Store())],
+                               ctx=ast.Store())
+            fused[min(i, j)] = ast.Assign(targets=[target], value=value, lineno=0)
+            drop.add(max(i, j))
+    for i, s in enumerate(stmts):
+        if i in drop:
+            continue
+        out.append(fused.get(i, s))
+    return out
+
+
 class _Rename(ast.NodeTransformer):
     def __init__(self, mapping: dict[str, str]) -> None:
         self.mapping = mapping
@@ -218,6 +254,8 @@ def rk4_step_source(stmts: Sequence[ast.Assign], outputs: Sequence[ast.expr],
     seq = schedule(seq)
     if calls:
         seq = rename_calls(seq, calls)
+        if "sin" in calls and "cos" in calls:
+            seq = fuse_pairs(seq, calls["sin"], calls["cos"], calls["sin"].replace("sin", "sincos"))
     lines = [jit_line, "def rk4_step_one(x, T, Q, p, h, hh, h6, xn):",
              '    """One RK4 step of one rollout, T and Q constant (the 4 stages scheduled)."""']
     needed: Iterable[str] = set().union(*(_names(s.value) for s in seq))

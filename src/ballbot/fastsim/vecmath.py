@@ -167,23 +167,27 @@ def _kernel_cos(x, y):
 
 
 @njit(**_JIT)
-def sin_reduced(x):
-    """sin(x) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
+def sincos_reduced(x):
+    """(sin(x), cos(x)) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
     q, y0, y1 = _reduce(x)
     s = _kernel_sin(y0, y1)
     c = _kernel_cos(y0, y1)
-    v = c if (q == 1.0) | (q == 3.0) else s
-    return -v if q >= 2.0 else v
+    odd = (q == 1.0) | (q == 3.0)
+    sv = c if odd else s
+    cv = s if odd else c
+    return (-sv if q >= 2.0 else sv), (-cv if (q == 1.0) | (q == 2.0) else cv)
+
+
+@njit(**_JIT)
+def sin_reduced(x):
+    """sin(x) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
+    return sincos_reduced(x)[0]
 
 
 @njit(**_JIT)
 def cos_reduced(x):
     """cos(x) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
-    q, y0, y1 = _reduce(x)
-    s = _kernel_sin(y0, y1)
-    c = _kernel_cos(y0, y1)
-    v = s if (q == 1.0) | (q == 3.0) else c
-    return -v if (q == 1.0) | (q == 2.0) else v
+    return sincos_reduced(x)[1]
 
 
 @njit(**_JIT)
@@ -203,10 +207,20 @@ def cos_fast(x):
 
 
 @njit(**_JIT)
+def sincos_fast(x):
+    """(sin_fast(x), cos_fast(x)), the reduction and both kernels once (scalar code: the
+    lone rollout's pairs of one angle)."""
+    if abs(x) < REDUCE_MAX:
+        return sincos_reduced(x)
+    return math.sin(x), math.cos(x)
+
+
+@njit(**_JIT)
 def apply(kind, x, out):
     """out[i] = f(x[i]) for the arrays of a test or benchmark: kind 0 tanh_fast, 1 sin_fast,
-    2 cos_fast, 3 sin_reduced, 4 cos_reduced, 5 libm tanh, 6 libm sin, 7 libm cos (the loops
-    over the arithmetic ones vectorise as in the kernel)."""
+    2 cos_fast, 3 sin_reduced, 4 cos_reduced, 5 libm tanh, 6 libm sin, 7 libm cos, 8 and 9
+    sincos_fast's sine and cosine (the loops over the arithmetic ones vectorise as in the
+    kernel)."""
     n = x.shape[0]
     if kind == 0:
         for i in range(n):
@@ -229,6 +243,12 @@ def apply(kind, x, out):
     elif kind == 6:
         for i in range(n):
             out[i] = math.sin(x[i])
-    else:
+    elif kind == 7:
         for i in range(n):
             out[i] = math.cos(x[i])
+    elif kind == 8:
+        for i in range(n):
+            out[i] = sincos_fast(x[i])[0]
+    else:
+        for i in range(n):
+            out[i] = sincos_fast(x[i])[1]
