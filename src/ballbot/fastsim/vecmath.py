@@ -30,7 +30,7 @@ How: ``tanh(x) = sign(x) e / (e + 2)`` with ``e = expm1(2 |x|)``; ``expm1(y) = 2
 (2^k - 1)`` with ``k = round(y / ln 2)`` and ``|r| <= ln(2) / 2`` (Cody-Waite: ``ln 2`` in two
 parts, the first with 32 bits so that ``k ln2_hi`` is exact), ``expm1(r)`` by its Taylor series
 to degree 13 (truncation below ``|r|^14 / 14! < 4.3e-18``, 0.02 ulp; Estrin's scheme),
-``2^k`` from the bits of ``k`` (each found by rounding, then selects and a product tree);
+``2^k`` from the bits of ``k`` by selects;
 ``|x|`` is clamped to 22, where ``tanh`` rounds to 1. ``sin`` and ``cos``: ``x = n pi/2 + r``
 with ``pi/2`` in three 33-bit parts and their tails (fdlibm's ``__ieee754_rem_pio2``
 for medium arguments, all three steps always: 151 bits of ``pi/2``, the
@@ -108,20 +108,30 @@ def tanh_fast(x):
     b2 = (_E10 + r * _E11) + r2 * (_E12 + r * _E13)
     p = (b0 + r4 * b1) + (r4 * r4) * b2
     u = r + r2 * p  # expm1(r)
-    # s = 2^k from the bits of k, each found on its own (no chain of selects): f_i = floor(k / 2^i)
-    # by rounding (exact), bit i = f_i - 2 f_(i+1), then a product tree of exact powers of two
-    f1 = ((kf - 0.5) * 0.5 + _ROUND) - _ROUND
-    f2 = ((kf - 1.5) * 0.25 + _ROUND) - _ROUND
-    f3 = ((kf - 3.5) * 0.125 + _ROUND) - _ROUND
-    f4 = ((kf - 7.5) * 0.0625 + _ROUND) - _ROUND
-    f5 = ((kf - 15.5) * 0.03125 + _ROUND) - _ROUND
-    f6 = ((kf - 31.5) * 0.015625 + _ROUND) - _ROUND
-    s01 = (2.0 if kf - 2.0 * f1 > 0.5 else 1.0) * (4.0 if f1 - 2.0 * f2 > 0.5 else 1.0)
-    s23 = (16.0 if f2 - 2.0 * f3 > 0.5 else 1.0) * (256.0 if f3 - 2.0 * f4 > 0.5 else 1.0)
-    s45 = (65536.0 if f4 - 2.0 * f5 > 0.5 else 1.0) * (4294967296.0 if f5 - 2.0 * f6 > 0.5
-                                                         else 1.0)
-    s6 = 18446744073709551616.0 if f6 > 0.5 else 1.0  # k = 64
-    s = (s01 * s23) * (s45 * s6)
+    # s = 2^k from the bits of k, a chain of selects on exact powers of two. (Finding the bits
+    # independently, by rounding k / 2^i, shortens the chain, but LLVM then no longer
+    # vectorised the lanes' loop: 4x slower there, measured.)
+    s = 1.0
+    t = kf
+    c = t >= 64.0
+    s = s * (18446744073709551616.0 if c else 1.0)
+    t = t - (64.0 if c else 0.0)
+    c = t >= 32.0
+    s = s * (4294967296.0 if c else 1.0)
+    t = t - (32.0 if c else 0.0)
+    c = t >= 16.0
+    s = s * (65536.0 if c else 1.0)
+    t = t - (16.0 if c else 0.0)
+    c = t >= 8.0
+    s = s * (256.0 if c else 1.0)
+    t = t - (8.0 if c else 0.0)
+    c = t >= 4.0
+    s = s * (16.0 if c else 1.0)
+    t = t - (4.0 if c else 0.0)
+    c = t >= 2.0
+    s = s * (4.0 if c else 1.0)
+    t = t - (2.0 if c else 0.0)
+    s = s * (2.0 if t >= 1.0 else 1.0)
     e = s * u + (s - 1.0)  # expm1(y)
     return math.copysign(e / (e + 2.0), x)
 
