@@ -152,7 +152,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
 
     calls = call_names(math_mode)
     stmts = rename_calls(schedule(lift_calls(rhs.stmts)), calls)
-    if calls:  # the sine and cosine of one angle: one reduction, both kernels
+    if "sin" in calls and "cos" in calls:  # of one angle: one reduction, both kernels
         stmts = fuse_pairs(stmts, calls["sin"], calls["cos"], "sincos_fast")
     lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
              '    """State derivative of one rollout (the generated rhs, scheduled)."""']
