@@ -459,7 +459,8 @@ def test_progress_bar_goes_to_stderr(tmp_path, capsys):
 
 def test_unknown_backend_is_a_user_error(tmp_path):
     with pytest.raises(BallbotInputError, match=r"unknown simulation backend 'warp' "
-                                                r"\(available: auto, fast, fast-vecmath, reference\)"):
+                                                r"\(available: auto, fast, fast-vecmath, "
+                                                r"reference\)"):
         run_sweep(parse_sweep(_mutate(runs=1)), tmp_path / "b", backend="warp")
 
 

@@ -92,6 +92,13 @@ _C6 = -1.13596475577881948265e-11
 
 
 @njit(**_JIT)
+def _pow2_bit(s, t, bit, power):
+    """One step of 2^k from the bits of k: (s * power, t - bit) if t >= bit, else (s, t)."""
+    c = t >= bit
+    return s * (power if c else 1.0), t - (bit if c else 0.0)
+
+
+@njit(**_JIT)
 def tanh_fast(x):
     """tanh(x) within :data:`TANH_ULPS` of libm, for every double (no call, no branch)."""
     a = abs(x)
@@ -111,27 +118,13 @@ def tanh_fast(x):
     # s = 2^k from the bits of k, a chain of selects on exact powers of two. (Finding the bits
     # independently, by rounding k / 2^i, shortens the chain, but LLVM then no longer
     # vectorised the lanes' loop: 4x slower there, measured.)
-    s = 1.0
-    t = kf
-    c = t >= 64.0
-    s = s * (18446744073709551616.0 if c else 1.0)
-    t = t - (64.0 if c else 0.0)
-    c = t >= 32.0
-    s = s * (4294967296.0 if c else 1.0)
-    t = t - (32.0 if c else 0.0)
-    c = t >= 16.0
-    s = s * (65536.0 if c else 1.0)
-    t = t - (16.0 if c else 0.0)
-    c = t >= 8.0
-    s = s * (256.0 if c else 1.0)
-    t = t - (8.0 if c else 0.0)
-    c = t >= 4.0
-    s = s * (16.0 if c else 1.0)
-    t = t - (4.0 if c else 0.0)
-    c = t >= 2.0
-    s = s * (4.0 if c else 1.0)
-    t = t - (2.0 if c else 0.0)
-    s = s * (2.0 if t >= 1.0 else 1.0)
+    s, t = _pow2_bit(1.0, kf, 64.0, 18446744073709551616.0)
+    s, t = _pow2_bit(s, t, 32.0, 4294967296.0)
+    s, t = _pow2_bit(s, t, 16.0, 65536.0)
+    s, t = _pow2_bit(s, t, 8.0, 256.0)
+    s, t = _pow2_bit(s, t, 4.0, 16.0)
+    s, t = _pow2_bit(s, t, 2.0, 4.0)
+    s, t = _pow2_bit(s, t, 1.0, 2.0)
     e = s * u + (s - 1.0)  # expm1(y)
     return math.copysign(e / (e + 2.0), x)
 
