@@ -27,9 +27,8 @@ that ``rhs_lanes`` computes them for all lanes in vector instructions: the trigo
 calls ``sin_reduced``/``cos_reduced`` (a second loop hands the rare ``|x| >= REDUCE_MAX`` to
 libm), the ``tanh`` loop ``tanh_fast``; ``rhs_one`` and ``rk4_step_one`` call ``sincos_fast``
 (for the sine and cosine of one angle), ``sin_fast``, ``cos_fast`` and ``tanh_fast``, the same
-values, so a block and its single runs agree bitwise in
-either mode. Only the plant's equations change; the parameter-only statements, the Jacobians and
-the controller's law keep libm.
+values, so a block and its single runs agree bitwise in either mode. Only the plant's equations
+change; the parameter-only statements, the Jacobians and the controller's law keep libm.
 """
 
 from __future__ import annotations
@@ -160,7 +159,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
                          *(_names(e) for e in rhs.outputs))
     lines += _unpack_lines(rhs, needed, 1, "    ")
     lines += ["    " + ast.unparse(s) for s in stmts]
-    ren = RenameCalls(call_names(math_mode))
+    ren = RenameCalls(calls)
     lines += [f"    dx[{i}] = {ast.unparse(ren.visit(copy.deepcopy(e)))}"
               for i, e in enumerate(rhs.outputs)]
     return "\n".join(lines) + "\n"
