@@ -144,8 +144,8 @@ def test_sweeps_can_choose_the_fast_math_mode():
 @pytest.mark.slow  # compiles the fast-mode kernel (about a minute)
 def test_fast_mode_rollouts_stay_next_to_exact_and_blocks_equal_single_runs():
     """Fast mode: a block of lanes and the single runs agree bitwise (the same functions in
-    vector and scalar code), and the trajectories stay within 1e-9 of exact mode over 5 s of
-    Pham's robot with friction from random tilts and yaws beyond +-pi (observed ~1e-13)."""
+    vector and scalar code), and the trajectories stay within 3e-14 of exact mode over 5 s of
+    Pham's robot with friction from random tilts and yaws beyond +-pi (observed 3.0e-15)."""
     from ballbot.controllers.registry import make_controller
     from ballbot.models.threed import Ballbot3D
     from ballbot.params import Friction
@@ -167,7 +167,7 @@ def test_fast_mode_rollouts_stay_next_to_exact_and_blocks_equal_single_runs():
     exact = simulate_batch(plant, ctrl, **kw)
     assert fast.settings["math_mode"] == "fast" and exact.settings["math_mode"] == "exact"
     assert list(fast.status_names) == list(exact.status_names)
-    assert np.max(np.abs(fast.states - exact.states)) < 1e-9
+    assert np.max(np.abs(fast.states - exact.states)) < 3e-14
     assert not np.array_equal(fast.states, exact.states)  # the mode changes the bits
     for i in (0, 15, 17):
         single = simulate_fast(plant, ctrl, x0=x0[i], t_final=5.0, math_mode="fast")
