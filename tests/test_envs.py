@@ -307,3 +307,21 @@ def test_vector_env_bad_action_raises_and_changes_nothing():
     ok = np.full((6, 3), 0.5)
     np.testing.assert_array_equal(a.step(ok)[0], b.step(ok)[0])
     np.testing.assert_array_equal(a.core.steps, b.core.steps)
+
+
+def test_environments_choose_the_math_mode():
+    # issue 15: "the learning environments can choose the mode"; default exact. The fast
+    # mode's kernel is another module; its observations stay within the rollout differences
+    # docs/performance.md reports for the modes (1e-9 here: a 15-period episode)
+    exact = BallbotEnv("balance")
+    fast = BallbotEnv("balance", math_mode="fast")
+    assert exact.core.stepper.math_mode == "exact"
+    assert fast.core.stepper.kernel is not exact.core.stepper.kernel
+    a, _ = exact.reset(seed=3)
+    b, _ = fast.reset(seed=3)
+    for _ in range(15):
+        a, *_ = exact.step(np.array([0.2, -0.1, 0.05]))
+        b, *_ = fast.step(np.array([0.2, -0.1, 0.05]))
+    np.testing.assert_allclose(b, a, rtol=0.0, atol=1e-9)
+    with pytest.raises(bb.BallbotInputError, match="math_mode 'slow'"):
+        BallbotEnv("balance", math_mode="slow")

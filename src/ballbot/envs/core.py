@@ -57,7 +57,8 @@ class EnvCore:
                  fall_tilt: float = math.radians(30.0), max_tilt: float | None = None,
                  max_speed: float = 0.5, max_yaw_rate: float = 0.5, n_waypoints: int = 3,
                  waypoint_radius: float = 0.15, randomization: Any = None,
-                 weights: RewardWeights | None = None, threads: int = 1) -> None:
+                 weights: RewardWeights | None = None, threads: int = 1,
+                 math_mode: str = "exact") -> None:
         import ballbot as bb
         from ballbot.envs.randomization import DomainRandomizer
         from ballbot.fastsim.stepper import PeriodStepper
@@ -117,7 +118,7 @@ class EnvCore:
         n_push = 0 if self.randomizer is None else len(self.randomizer.spec.base.disturbances)
         self.stepper = PeriodStepper(self.plant, self.controller, self.n, step=step,
                                      max_samples=self.max_steps + 1, max_pushes=max(1, n_push),
-                                     threads=threads)
+                                     threads=threads, math_mode=math_mode)
         n = self.n
         # per-environment data of the compiled bookkeeping (envs/compiled.py), allocated once
         self.ep = compiled.Episodes(

@@ -59,6 +59,9 @@ class BallbotEnv(gym.Env):
     randomization : str, Path or SweepSpec, optional
         A sweep spec whose distributions are drawn per episode (:mod:`ballbot.envs.
         randomization`).
+    math_mode : {"exact", "fast"}
+        The compiled plant's ``sin``, ``cos``, ``tanh``: libm (default) or the vectorised
+        functions with a tested error bound (docs/performance.md, "Math modes").
     render_mode : None
         No rendering.
     **options

@@ -30,6 +30,7 @@ from ballbot.fastsim.batch import _cos_fall, _robot_arrays
 from ballbot.fastsim.compiled import (
     LANES,
     STATUS_NAMES,
+    check_math_mode,
     check_plant,
     kernel_law,
     law_records,
@@ -68,11 +69,14 @@ class PeriodStepper:
         Largest number of pushes an episode may have.
     threads : int
         Worker threads of :meth:`step`.
+    math_mode : {"exact", "fast"}
+        The plant's ``sin``, ``cos``, ``tanh``: libm (default) or the vectorised functions of
+        :mod:`ballbot.fastsim.vecmath` (docs/performance.md, "Math modes").
     """
 
     def __init__(self, plant: Any, controller: Any, n: int, *, step: float = 1e-3,
                  max_samples: int = 1001, max_delay: int = 4, max_pushes: int = 2,
-                 threads: int = 1) -> None:
+                 threads: int = 1, math_mode: str = "exact") -> None:
         check_plant(plant)
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise BallbotInputError(f"the number of environments must be an integer >= 1, "
@@ -90,7 +94,8 @@ class PeriodStepper:
         self.h = self.dt / self.n_sub
         definition, params = lti_law(self.form)
         self._law = kernel_law(definition)
-        self.kernel = load_kernel(plant.options, self._law)
+        self.math_mode = check_math_mode(math_mode)
+        self.kernel = load_kernel(plant.options, self._law, math_mode=self.math_mode)
         self.law = law_records(self.kernel, self._law, [params] * n)
         self.max_samples = int(max_samples)
         self.max_delay = int(max_delay)
