@@ -309,6 +309,7 @@ def test_vector_env_bad_action_raises_and_changes_nothing():
     np.testing.assert_array_equal(a.core.steps, b.core.steps)
 
 
+@pytest.mark.slow  # the fast mode's stepper is a kernel of its own: a 30 s cold compile
 def test_environments_choose_the_math_mode():
     # issue 15: "the learning environments can choose the mode"; default exact. The fast
     # mode's kernel is another module; its observations stay within the rollout differences

@@ -66,12 +66,16 @@ def _assert_agree(fast, ref, states=1e-12):
         assert fast.settings[key] == ref.settings[key], key
 
 
+# Each estimator kind is a kernel module of its own (a cold compile of 20-50 s per integrator):
+# the default suite compiles the EKF's here and the complementary filter's in the sweep test
+# below; the complementary filter's cases here are slow.
+_SLOW = pytest.mark.slow
 CASES = [
     # scenario, estimator kind, IMU samples per period, integrator, push
     ("pham-balance-raw-imu", "ekf", 1, "rk4", False),
-    ("pham-impulse-raw-imu", "complementary", 3, "rk4", True),
+    pytest.param("pham-impulse-raw-imu", "complementary", 3, "rk4", True, marks=_SLOW),
     ("pham-exp-station-keeping-raw-imu", "ekf", 3, "rk45", True),
-    ("pham-impulse-raw-imu", "complementary", 1, "rk45", True),
+    pytest.param("pham-impulse-raw-imu", "complementary", 1, "rk45", True, marks=_SLOW),
 ]
 
 

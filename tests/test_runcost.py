@@ -123,8 +123,10 @@ def _scenario_file(tmp_path, **changes):
 
 
 def test_cli_refuses_then_runs_with_force(tmp_path, capsys):
-    # starts beyond the fall limit, so the forced run ends at its first sample
-    path = _scenario_file(tmp_path, sample_time=1e-7, initial_state={"phi_deg": 40.0})
+    # starts beyond the fall limit, so the forced run ends at its first sample; 1e6 samples,
+    # twice the limit (a longer run only costs the forced run its time grid)
+    path = _scenario_file(tmp_path, sample_time=1e-7, duration=0.1,
+                          initial_state={"phi_deg": 40.0})
     out = tmp_path / "o"
     assert main(["simulate", str(path), "--out", str(out), "--no-plots"]) == 2
     err = capsys.readouterr().err
