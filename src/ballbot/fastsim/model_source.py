@@ -18,7 +18,10 @@ from the model's generated module (:func:`ballbot.models.threed.numeric_module`)
 * ``prepare_parameters``: the statements that depend on parameters only, computed once per
   rollout and read like parameters;
 * ``external_jacobians(x, p)``: the Jacobians of a force and torque on the body
-  (disturbances), and ``drive_jacobian(x, p)`` (the wheel speeds ``W A(q) q_dot``).
+  (disturbances), and ``drive_jacobian(x, p)`` (the wheel speeds ``W A(q) q_dot``);
+* ``drive_lanes(x, p, dx, W)``: ``drive_jacobian`` for ``LANES`` rollouts, printed by the
+  printer of ``rhs_lanes`` (lane-minor, bitwise ``drive_jacobian`` per lane), so that a block's
+  RK4 stages compute the wheel speeds of all lanes at once.
 
 Math modes (``math_mode``): ``"exact"`` prints libm's ``sin``, ``cos`` and ``tanh``, as the
 generated code calls them (the reference simulator's arithmetic); ``"fast"`` prints the
@@ -75,7 +78,7 @@ class _Rhs:
     same arithmetic, so the values are bitwise those of the inline code.
     """
 
-    def __init__(self, fn: ast.FunctionDef, n_p: int) -> None:
+    def __init__(self, fn: ast.FunctionDef, n_p: int, hoist: bool = True) -> None:
         body = [s for s in fn.body
                 if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))]
         ret = body[-1]
@@ -98,7 +101,7 @@ class _Rhs:
         self.hoisted: list[ast.Assign] = []
         kept = []
         for s in self.stmts:
-            if _names(s.value) <= param_only | _MATH_NAMES:
+            if hoist and _names(s.value) <= param_only | _MATH_NAMES:
                 param_only.add(s.targets[0].id)
                 self.unpack[s.targets[0].id] = ("p", n_p + len(self.hoisted))
                 self.hoisted.append(s)
@@ -165,8 +168,12 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     return "\n".join(lines) + "\n"
 
 
-def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact") -> tuple[str, int]:
+def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
+                     header: str = "rhs_lanes(x, T, Q, p, dx, W)") -> tuple[str, int]:
     """``rhs_lanes(x, T, Q, p, dx, W)`` for ``lanes`` rollouts, and the scratch rows it needs.
+
+    ``header``: the printed function's name and arguments (``drive_lanes`` prints
+    ``drive_jacobian``'s statements through here, its outputs into ``dx``).
 
     Loops: (A) per lane, ``sin``/``cos`` of the inputs into W; (B) vectorised, every statement
     that does not depend on a ``tanh``; the ``tanh`` arguments and the values used later into W;
@@ -225,8 +232,8 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact") -> tuple[s
         return f"W[{row * L} + j]"
 
     ind = "        "
-    lines = [_JIT_LINE, "def rhs_lanes(x, T, Q, p, dx, W):",
-             f'    """State derivatives of {L} rollouts, lane-minor (W: {rows} x {L} scratch)."""']
+    lines = [_JIT_LINE, f"def {header}:",
+             f'    """Outputs of {L} rollouts into dx, lane-minor (W: {rows} x {L} scratch)."""']
     # (A) sin / cos of the inputs, per lane
     if trig:
         lines.append(f"    for j in range({L}):")
@@ -340,6 +347,11 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str],
     n_p = len(threed.PARAMETER_NAMES)
     rhs = _Rhs(_function(text, "rhs"), n_p)
     lanes_src, rows = rhs_lanes_source(rhs, lanes, math_mode)
+    # libm in either mode, as drive_jacobian (a lone rollout's wheel speeds): bitwise the same;
+    # p[2] stays a parameter (not hoisted: the hoisted rows are rhs's)
+    drive = _Rhs(_function(text, "drive_jacobian"), n_p, hoist=False)
+    drive_src, drive_rows = rhs_lanes_source(drive, lanes, "exact", "drive_lanes(x, p, dx, W)")
+    rows = max(rows, drive_rows)
     step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE,
                                call_names(math_mode))
     ext = ast.unparse(_function(text, "external_jacobians"))
@@ -360,5 +372,6 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str],
         + step_src + "\n\n"
         + lanes_src + "\n\n"
         + _JIT_LINE + "\n" + ext + "\n\n\n"
-        + tuple_function_source(text, "drive_jacobian", _JIT_LINE) + "\n"
+        + tuple_function_source(text, "drive_jacobian", _JIT_LINE) + "\n\n"
+        + drive_src
     )

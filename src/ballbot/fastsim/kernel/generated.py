@@ -7,7 +7,7 @@ structure and one controller law, before the template files.
 * the model block (:mod:`ballbot.fastsim.model_source`): the sizes, the state indices, the
   model's generated equations as ``rhs_one`` (one rollout), ``rk4_step_one`` (a whole RK4 step,
   scheduled), ``rhs_lanes`` (``LANES`` rollouts, vectorised), ``prepare_parameters``,
-  ``external_jacobians`` and ``drive_jacobian``;
+  ``external_jacobians``, ``drive_jacobian`` and ``drive_lanes`` (its ``LANES`` version);
 * the law block (:mod:`ballbot.targets.numba_source`): the controller's law printed from its one
   definition, its records' fields, and the names the loops call, ``law_reset``, ``law_step`` and
   ``law_signals_out``;
@@ -67,6 +67,13 @@ def external_jacobians(x, p):
 @njit
 def drive_jacobian(x, p):
     """A = d omega_rel / d q_dot, 3 x N_Q row-major, as a tuple of floats (wheel speeds)."""
+    raise NotImplementedError
+
+
+@njit
+def drive_lanes(x, p, dx, W):
+    """drive_jacobian of LANES rollouts into dx (3 x N_Q rows of LANES), lane-minor; W is
+    scratch of W_ROWS * LANES floats."""
     raise NotImplementedError
 
 

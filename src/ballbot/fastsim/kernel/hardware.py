@@ -23,6 +23,7 @@ from ballbot.fastsim.kernel.generated import (
     N_X,
     N_Y,
     drive_jacobian,
+    drive_lanes,
 )
 from ballbot.fastsim.layouts import LaneMemory
 
@@ -57,6 +58,32 @@ def _wheel_lanes(L, x, aug, alive, runs, pr, wt, x1, out):
             for i in range(N_X):
                 x1[i] = x[i * L + j]
             _wheel_speeds(x1, pr[runs[j]], wt[runs[j]], out[j])
+
+
+@njit(**_JIT_NO_RC)
+def _wheel_block(L, x, p, aug, alive, runs, pr, wt, x1, jac, lane_scratch, out):
+    """_wheel_lanes of a block: for L = LANES (``lane_scratch`` not None) the Jacobians of all
+    lanes at once (``drive_lanes`` into ``jac``, 3 N_Q L; ``p`` the block's lane-minor
+    parameters), then per lane the sums of _wheel_speeds in its order: bitwise the same."""
+    if lane_scratch is None:
+        _wheel_lanes(L, x, aug, alive, runs, pr, wt, x1, out)
+        return
+    drive_lanes(x, p, jac, lane_scratch)
+    for j in range(L):
+        if not (aug[j] and alive[j]):
+            continue
+        o0 = 0.0
+        o1 = 0.0
+        o2 = 0.0
+        for m in range(N_Q):
+            v = x[(5 + m) * L + j] if m < 5 else x[11 * L + j]
+            o0 += jac[m * L + j] * v
+            o1 += jac[(N_Q + m) * L + j] * v
+            o2 += jac[(2 * N_Q + m) * L + j] * v
+        wt1 = wt[runs[j]]
+        oj = out[j]
+        for i in range(oj.shape[0]):
+            oj[i] = wt1[0, i] * o0 + wt1[1, i] * o1 + wt1[2, i] * o2
 
 
 @njit(**_JIT_NO_RC)

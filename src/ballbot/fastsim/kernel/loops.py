@@ -49,7 +49,7 @@ from ballbot.fastsim.kernel.hardware import (
     _hw_measure,
     _hw_record,
     _rk4_wheels,
-    _wheel_lanes,
+    _wheel_block,
     _wheel_speeds,
 )
 from ballbot.fastsim.kernel.raw import _raw_hold, _raw_record, _raw_reset, _raw_sample
@@ -126,6 +126,7 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
     q1 = np.empty(N_Q)
     t1 = np.empty(3)
     scratch = np.empty((6, n_x))
+    jac = np.empty(3 * N_Q * L)   # the block's drive Jacobians (_wheel_block)
     aug = np.zeros(L, dtype=np.bool_)
     if hw is not None:
         mem = _hw_alloc(L, n_u, runs, hw)
@@ -290,8 +291,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                             _lane_forces(L, xin, lane_dist, runs, plant.params, dist, act, x1, q1,
                                          Q)
                         if hw is not None:
-                            _wheel_lanes(L, xin, aug, alive, runs, plant.params, plant.wheels, x1,
-                                         mem.wk[st])
+                            _wheel_block(L, xin, p, aug, alive, runs, plant.params,
+                                         plant.wheels, x1, jac, lane_scratch, mem.wk[st])
                         if lane_scratch is None:
                             rhs_one(xin, T, Q, p, k_st)
                         else:

@@ -4,7 +4,7 @@ The entry points of :mod:`ballbot.fastsim.stepper` (the environments of :mod:`ba
 ``env_reset`` starts an environment's episode, ``env_step`` advances a block of them by one
 control period. The arithmetic is the compiled loop's: the same model functions (``rhs_one``,
 ``rhs_lanes``: a lane computes bit for bit what ``rhs_one`` computes), the same RK4 stage
-combinations, wheel angles integrated with the plant (``_wheel_lanes``, as the loop's hardware
+combinations, wheel angles integrated with the plant (``_wheel_block``, as the loop's hardware
 variant), the same sensor model, computation delay and controller sample (``_hw_measure``,
 ``_hw_apply``, ``_controller_sample``: the law printed from its one definition) and the same
 divergence and fall tests per RK4 step. What differs from a rollout: the torques come from the
@@ -40,7 +40,7 @@ from ballbot.fastsim.kernel.generated import (
     rhs_lanes,
     rhs_one,
 )
-from ballbot.fastsim.kernel.hardware import H_SENS, _hw_apply, _hw_measure, _wheel_lanes
+from ballbot.fastsim.kernel.hardware import H_SENS, _hw_apply, _hw_measure, _wheel_block
 from ballbot.fastsim.kernel.rk4 import _lane_forces
 
 
@@ -100,6 +100,7 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
     zw = np.zeros((L, n_u))
     zwn = np.zeros((L, n_u))
     wk = np.zeros((4, L, n_u))
+    jac = np.empty(3 * N_Q * L)  # the block's drive Jacobians (_wheel_block)
     alive = np.zeros(L, dtype=np.bool_)
     stepped = np.zeros(L, dtype=np.bool_)   # stepped this period (measured at its end)
     aug = np.zeros(L, dtype=np.bool_)      # wheel angles integrated: only the encoders read them
@@ -161,7 +162,8 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
             k_st = ks[st]
             if has_d:
                 _lane_forces(L, xin, lane_dist, runs, env.params, dist, act, x1, q1, Q)
-            _wheel_lanes(L, xin, aug, alive, runs, env.params, env.wheels, x1, wk[st])
+            _wheel_block(L, xin, p, aug, alive, runs, env.params, env.wheels, x1, jac,
+                         lane_scratch, wk[st])
             if lane_scratch is None:
                 rhs_one(xin, T, Q, p, k_st)
             else:
