@@ -21,7 +21,8 @@ from the model's generated module (:func:`ballbot.models.threed.numeric_module`)
   (disturbances), and ``drive_jacobian(x, p)`` (the wheel speeds ``W A(q) q_dot``);
 * ``drive_lanes(x, p, dx, W)``: ``drive_jacobian`` for ``LANES`` rollouts, printed by the
   printer of ``rhs_lanes`` (lane-minor, bitwise ``drive_jacobian`` per lane), so that a block's
-  RK4 stages compute the wheel speeds of all lanes at once.
+  RK4 stages compute the wheel speeds of all lanes at once; called after ``rhs_lanes`` on the
+  same state and scratch, it reads the sines and cosines ``rhs_lanes`` left there (exact mode).
 
 Math modes (``math_mode``): ``"exact"`` prints libm's ``sin``, ``cos`` and ``tanh``, as the
 generated code calls them (the reference simulator's arithmetic); ``"fast"`` prints the
@@ -169,11 +170,18 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
 
 
 def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
-                     header: str = "rhs_lanes(x, T, Q, p, dx, W)") -> tuple[str, int]:
+                     header: str = "rhs_lanes(x, T, Q, p, dx, W)",
+                     trig_rows: dict[tuple[str, str], int] | None = None,
+                     shared: dict[tuple[str, str], int] | None = None,
+                     row0: int = 0) -> tuple[str, int]:
     """``rhs_lanes(x, T, Q, p, dx, W)`` for ``lanes`` rollouts, and the scratch rows it needs.
 
     ``header``: the printed function's name and arguments (``drive_lanes`` prints
-    ``drive_jacobian``'s statements through here, its outputs into ``dx``).
+    ``drive_jacobian``'s statements through here, its outputs into ``dx``). ``trig_rows``, if
+    given, is filled with the W row of each ``sin``/``cos`` of an input (key: the function and
+    the input, ``(name, "x[2]")``); ``shared`` is such a map of a function called before on the
+    same inputs and W: those values are read from it instead of computed again, and this
+    function's own rows start at ``row0``.
 
     Loops: (A) per lane, ``sin``/``cos`` of the inputs into W; (B) vectorised, every statement
     that does not depend on a ``tanh``; the ``tanh`` arguments and the values used later into W;
@@ -209,6 +217,17 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     lift = Lift()
     stmts = [lift.visit(copy.deepcopy(s)) for s in rhs.stmts]
     outputs = [lift.visit(copy.deepcopy(e)) for e in rhs.outputs]
+
+    def input_key(fname: str, arg: str) -> tuple[str, str]:
+        arr, i = rhs.unpack.get(arg, (arg, -1))
+        return fname, f"{arr}[{i}]"
+
+    # W row of each sin/cos of an input: read from `shared` or computed here (loop A)
+    own = {k: v for k, v in trig.items() if input_key(*k) not in (shared or {})}
+    tr_row = {v: (shared[input_key(*k)] if k not in own else row0 + sorted(own.values())
+                  .index(v)) for k, v in trig.items()}
+    if trig_rows is not None:
+        trig_rows.update({input_key(*k): tr_row[v] for k, v in trig.items()})
     scal_names = {f"th_{k}" for k in range(len(scal))}
     dependent = set(scal_names)
     pre: list[ast.Assign] = []
@@ -224,8 +243,9 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     later = set().union(*(_names(s.value) for s in post), *(_names(e) for e in outputs))
     cross = sorted(defined_pre & later, key=lambda n: [s.targets[0].id for s in pre].index(n))
     n_tr, n_sc, n_cr = len(trig), len(scal), len(cross)
-    row_tr, row_sa, row_sr, row_cr = 0, n_tr, n_tr + n_sc, n_tr + 2 * n_sc
-    rows = max(1, n_tr + 2 * n_sc + n_cr)
+    n_own = len(own)
+    row_sa, row_sr, row_cr = row0 + n_own, row0 + n_own + n_sc, row0 + n_own + 2 * n_sc
+    rows = max(1, row0 + n_own + 2 * n_sc + n_cr)
     L = lanes
 
     def w(row: int) -> str:
@@ -235,21 +255,21 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     lines = [_JIT_LINE, f"def {header}:",
              f'    """Outputs of {L} rollouts into dx, lane-minor (W: {rows} x {L} scratch)."""']
     # (A) sin / cos of the inputs, per lane
-    if trig:
+    if own:
         lines.append(f"    for j in range({L}):")
-        need = set().union(*(_names(ast.parse(a, mode="eval")) for a in trig_args.values()))
+        need = set().union(*(_names(ast.parse(trig_args[k], mode="eval")) for k in own.values()))
         lines += _unpack_lines(rhs, need, L, ind)
-        for (fname, arg), k in trig.items():
-            lines.append(f"{ind}{w(row_tr + k)} = {lane_calls.get(fname, fname)}({arg})")
+        for (fname, arg), k in own.items():
+            lines.append(f"{ind}{w(tr_row[k])} = {lane_calls.get(fname, fname)}({arg})")
         if lane_calls:  # the rare huge argument: libm, lane by lane
             lines.append(f"    for j in range({L}):")
             lines += _unpack_lines(rhs, need, L, ind)
-            for m, arg in enumerate(sorted({a for _, a in trig})):
+            for m, arg in enumerate(sorted({a for _, a in own})):
                 lines.append(f"{ind}a_{m} = {arg}")
                 lines.append(f"{ind}if not abs(a_{m}) < REDUCE_MAX:")
-                for (fname, arg2), k in trig.items():
+                for (fname, arg2), k in own.items():
                     if arg2 == arg:
-                        lines.append(f"{ind}    {w(row_tr + k)} = {fname}(a_{m})")
+                        lines.append(f"{ind}    {w(tr_row[k])} = {fname}(a_{m})")
     # (B) everything that does not need a scalar call
     lines.append(f"    for j in range({L}):")
     need_b = set().union(*(_names(s.value) for s in pre), *(_names(a) for _, a in scal))
@@ -258,7 +278,7 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     lines += _unpack_lines(rhs, need_b, L, ind)
     for k in range(n_tr):
         if f"tr_{k}" in need_b:
-            lines.append(f"{ind}tr_{k} = {w(row_tr + k)}")
+            lines.append(f"{ind}tr_{k} = {w(tr_row[k])}")
     lines += [ind + ast.unparse(s) for s in pre]
     if scal:
         for k, (_, arg) in enumerate(scal):
@@ -278,7 +298,7 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
         lines += _unpack_lines(rhs, need_c, L, ind)
         for k in range(n_tr):
             if f"tr_{k}" in need_c:
-                lines.append(f"{ind}tr_{k} = {w(row_tr + k)}")
+                lines.append(f"{ind}tr_{k} = {w(tr_row[k])}")
         for m, name in enumerate(cross):
             lines.append(f"{ind}{name} = {w(row_cr + m)}")
         for k in range(n_sc):
@@ -346,11 +366,17 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str],
     model_file, text = model
     n_p = len(threed.PARAMETER_NAMES)
     rhs = _Rhs(_function(text, "rhs"), n_p)
-    lanes_src, rows = rhs_lanes_source(rhs, lanes, math_mode)
-    # libm in either mode, as drive_jacobian (a lone rollout's wheel speeds): bitwise the same;
-    # p[2] stays a parameter (not hoisted: the hoisted rows are rhs's)
+    trig_rows: dict[tuple[str, str], int] = {}
+    lanes_src, rows = rhs_lanes_source(rhs, lanes, math_mode, trig_rows=trig_rows)
+    # libm in either mode, as drive_jacobian (a lone rollout's wheel speeds): bitwise the same.
+    # Called after rhs_lanes on the same stage state and W: in exact mode it reads the sines and
+    # cosines rhs_lanes left in W (libm's, the same values) and calls none itself. p[2] stays a
+    # parameter (not hoisted: the hoisted rows are rhs's).
     drive = _Rhs(_function(text, "drive_jacobian"), n_p, hoist=False)
-    drive_src, drive_rows = rhs_lanes_source(drive, lanes, "exact", "drive_lanes(x, p, dx, W)")
+    n_shared = max(trig_rows.values(), default=-1) + 1
+    drive_src, drive_rows = rhs_lanes_source(
+        drive, lanes, "exact", "drive_lanes(x, p, dx, W)",
+        shared=trig_rows if math_mode == "exact" else None, row0=n_shared)
     rows = max(rows, drive_rows)
     step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE,
                                call_names(math_mode))

@@ -64,9 +64,18 @@ def _wheel_lanes(L, x, aug, alive, runs, pr, wt, x1, out):
 def _wheel_block(L, x, p, aug, alive, runs, pr, wt, x1, jac, lane_scratch, out):
     """_wheel_lanes of a block: for L = LANES (``lane_scratch`` not None) the Jacobians of all
     lanes at once (``drive_lanes`` into ``jac``, 3 N_Q L; ``p`` the block's lane-minor
-    parameters), then per lane the sums of _wheel_speeds in its order: bitwise the same."""
+    parameters), then per lane the sums of _wheel_speeds in its order: bitwise the same.
+
+    Call it after ``rhs_lanes(x, ..., lane_scratch)``: in exact mode ``drive_lanes`` reads the
+    sines and cosines of x that ``rhs_lanes`` left in the scratch."""
     if lane_scratch is None:
         _wheel_lanes(L, x, aug, alive, runs, pr, wt, x1, out)
+        return
+    n_aug = 0
+    for j in range(L):
+        if aug[j] and alive[j]:
+            n_aug += 1
+    if n_aug == 0:  # no lane reads its wheel angles: nothing to compute
         return
     drive_lanes(x, p, jac, lane_scratch)
     for j in range(L):

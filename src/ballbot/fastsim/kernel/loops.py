@@ -290,13 +290,13 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                         if dist is not None and has_d:
                             _lane_forces(L, xin, lane_dist, runs, plant.params, dist, act, x1, q1,
                                          Q)
-                        if hw is not None:
-                            _wheel_block(L, xin, p, aug, alive, runs, plant.params,
-                                         plant.wheels, x1, jac, lane_scratch, mem.wk[st])
                         if lane_scratch is None:
                             rhs_one(xin, T, Q, p, k_st)
                         else:
                             rhs_lanes(xin, T, Q, p, k_st, lane_scratch)
+                        if hw is not None:  # after rhs_lanes: drive_lanes reads its sin, cos
+                            _wheel_block(L, xin, p, aug, alive, runs, plant.params,
+                                         plant.wheels, x1, jac, lane_scratch, mem.wk[st])
                         if st < 3:
                             c = h_i if st == 2 else hh
                             if lane_scratch is None:  # a fixed trip count: unrolled

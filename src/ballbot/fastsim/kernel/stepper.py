@@ -162,12 +162,13 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
             k_st = ks[st]
             if has_d:
                 _lane_forces(L, xin, lane_dist, runs, env.params, dist, act, x1, q1, Q)
-            _wheel_block(L, xin, p, aug, alive, runs, env.params, env.wheels, x1, jac,
-                         lane_scratch, wk[st])
             if lane_scratch is None:
                 rhs_one(xin, T, Q, p, k_st)
             else:
                 rhs_lanes(xin, T, Q, p, k_st, lane_scratch)
+            # after rhs_lanes: drive_lanes reads the sines and cosines it left in the scratch
+            _wheel_block(L, xin, p, aug, alive, runs, env.params, env.wheels, x1, jac,
+                         lane_scratch, wk[st])
             if st < 3:
                 c = h if st == 2 else hh
                 for i in range(N_X * L):
