@@ -172,3 +172,32 @@ def test_fast_mode_rollouts_stay_next_to_exact_and_blocks_equal_single_runs():
     for i in (0, 15, 17):
         single = simulate_fast(plant, ctrl, x0=x0[i], t_final=5.0, math_mode="fast")
         np.testing.assert_array_equal(fast.result(i).states, single.states)
+
+
+@pytest.mark.slow  # compiles the fast-mode kernel with the sensor path (about a minute)
+def test_fast_mode_blocks_with_sensors_equal_single_runs():
+    """Fast mode with encoders and noise: the block's wheel speeds (drive_lanes, its own libm
+    sines in fast mode) and the lone runs' (drive_jacobian) agree bitwise."""
+    from ballbot.controllers.registry import make_controller
+    from ballbot.models.threed import Ballbot3D
+    from ballbot.robotfile import load_robot
+    from ballbot.sensors import SensorModel
+
+    pham = load_robot("pham-ball-segway")
+    plant = Ballbot3D(pham)
+    ctrl = make_controller(pham, "pham-double-loop", dt=0.015)
+    sensors = SensorModel(imu_angle_noise=math.radians(0.05), imu_rate_noise=math.radians(0.2),
+                          encoder_counts_per_rev=4000, wheel_speed="difference")
+    rng = np.random.default_rng(5)
+    n = 17
+    x0 = np.zeros((n, 10))
+    x0[:, 2:4] = rng.uniform(-0.05, 0.05, (n, 2))
+    x0[:, 4] = rng.uniform(-4.0, 4.0, n)
+    kw = dict(t_final=2.0, sensors=sensors, delay_steps=1, math_mode="fast")
+    batch = simulate_batch(plant, ctrl, x0=x0, seed=list(range(n)), record=True, **kw)
+    assert set(batch.status_names) == {"ok"}
+    for i in (0, 9, 16):
+        single = simulate_fast(plant, ctrl, x0=x0[i], seed=i, **kw)
+        np.testing.assert_array_equal(batch.result(i).states, single.states)
+        np.testing.assert_array_equal(batch.result(i).signals["x_meas"],
+                                      single.signals["x_meas"])
