@@ -66,9 +66,9 @@ def _assert_agree(fast, ref, states=1e-12):
         assert fast.settings[key] == ref.settings[key], key
 
 
-# Each estimator kind is a kernel module of its own (a cold compile of 20-50 s per integrator):
-# the default suite compiles the EKF's here and the complementary filter's in the sweep test
-# below; the complementary filter's cases here are slow.
+# Each pair of controller law and estimator kind is a kernel module of its own (a cold compile
+# of 20-50 s per integrator): the default suite compiles Pham's double loop with the EKF (here,
+# reused by the batch and sweep tests below); the complementary filter's cases are slow.
 _SLOW = pytest.mark.slow
 CASES = [
     # scenario, estimator kind, IMU samples per period, integrator, push
@@ -144,15 +144,18 @@ def test_full_length_raw_imu_scenarios_equal_reference(name, kind):
     _assert_agree(fast, ref, states=1e-8)
 
 
+# Pham's double loop and the EKF, as the cases above: the sweep reuses their kernel module
+# (a kernel per law pair; a third pair would cost the default suite a cold compile)
 RAW_SCENARIO = {
-    "name": "raw-lqr", "robot": "pham-ball-segway", "model": "3d",
-    "controller": {"kind": "lqr"}, "sample_time": 0.01, "duration": 0.5,
+    "name": "raw-ekf", "robot": "pham-ball-segway", "model": "3d",
+    "controller": {"kind": "pham-double-loop", "params": {"pi_gains": "published"}},
+    "sample_time": 0.015, "duration": 0.5,
     "simulation": {"integrator": "rk4"},
     "initial_state": {"phi_deg": 2.0, "theta_deg": -1.0},
     "imu": {"seed": 4, "sample_time": 0.005, "position": [0.0, 0.0, 0.4],
             "gyro": {"noise_density_deg_per_s_per_sqrt_hz": 0.01},
             "accelerometer": {"noise_density": 0.002}},
-    "estimator": {"kind": "complementary"},
+    "estimator": {"kind": "ekf"},
 }
 
 
@@ -197,33 +200,34 @@ def test_sweep_varies_the_estimators_tuning_and_gives_each_sample_its_imu_noise(
     path = tmp_path / "raw.yaml"
     path.write_text(yaml.safe_dump(RAW_SCENARIO))
     spec = parse_sweep({"scenario": str(path), "runs": 4, "seed": 2,
-                        "vary": {"estimator.time_constant": {"grid": [0.5, 2.0, 4]},
+                        "vary": {"estimator.accel_noise": {"grid": [0.5, 2.0, 4]},
                                  "estimator.gyro_bias_deg_per_s[1]": {"uniform": [-1, 1]}}})
     base = spec.base.estimator
     cases = [spec.case(k) for k in range(spec.n_runs)]
-    assert [c.scenario.estimator.time_constant for c in cases] == [0.5, 1.0, 1.5, 2.0]
+    assert [c.scenario.estimator.accel_noise for c in cases] == [0.5, 1.0, 1.5, 2.0]
     for c in cases:
         est = c.scenario.estimator
         drawn = c.values["estimator.gyro_bias_deg_per_s[1]"]
         assert -1.0 <= drawn <= 1.0
         assert est.gyro_bias == (base.gyro_bias[0], math.radians(drawn), base.gyro_bias[2])
-        assert est.compensate_ball == base.compensate_ball and est.kind == "complementary"
+        assert est.compensate_ball == base.compensate_ball and est.kind == "ekf"
+        assert est.bias_walk == base.bias_walk and est.attitude_std == base.attitude_std
     seeds = [c.scenario.seed for c in cases]
     assert len(set(seeds)) == 4 and seeds == [c.values["sensors.seed"] for c in cases]
     # a key of another kind, and a bad value, each get their one line
-    with pytest.raises(BallbotInputError, match="accel_noise.*allowed: .*time_constant"):
+    with pytest.raises(BallbotInputError, match="time_constant.*allowed: .*accel_noise"):
         parse_sweep({"scenario": str(path), "runs": 2, "seed": 2,
-                     "vary": {"estimator.accel_noise": {"uniform": [1, 2]}}})
-    with pytest.raises(BallbotInputError, match="time_constant = -5.0 is not allowed"):
+                     "vary": {"estimator.time_constant": {"uniform": [1, 2]}}})
+    with pytest.raises(BallbotInputError, match="accel_noise = -5.0 is not allowed"):
         parse_sweep({"scenario": str(path), "runs": 1, "seed": 2,
-                     "vary": {"estimator.time_constant": {"normal": [-5.0, 0.01]}}})
+                     "vary": {"estimator.accel_noise": {"normal": [-5.0, 0.01]}}})
     # a draw beyond the section's rules makes an invalid run, not an error
     wide = parse_sweep({"scenario": str(path), "runs": 10, "seed": 2,
-                        "vary": {"estimator.time_constant": {"normal": [0.1, 1.0]}}})
+                        "vary": {"estimator.accel_noise": {"normal": [0.1, 1.0]}}})
     wide_cases = [wide.case(k) for k in range(10)]
     invalid = [c for c in wide_cases if c.scenario is None]
-    assert invalid and all("time_constant" in c.invalid for c in invalid)
-    assert all(c.scenario.estimator.time_constant >= 0.0 for c in wide_cases if c.scenario)
-    # the drawn tuning is the one the run uses: two time constants, two trajectories
+    assert invalid and all("accel_noise" in c.invalid for c in invalid)
+    assert all(c.scenario.estimator.accel_noise > 0.0 for c in wide_cases if c.scenario)
+    # the drawn tuning is the one the run uses: two accelerometer noises, two trajectories
     runs = [run_scenario(c.scenario) for c in cases[:2]]
     assert not np.array_equal(runs[0].signal("phi_meas"), runs[1].signal("phi_meas"))
