@@ -769,7 +769,8 @@ def _build(design: Any, robot: RobotParams, torque_limit: float | None) -> Any:
 
 KINDS = (ControllerKind(
     "mpc",
-    "linear MPC: QP on the linearisation (OSQP), hard torque and soft tilt/speed/position "
-    "limits, preview, integral action; Python loop only (no compiled form or C export)",
+    "linear MPC: QP on the linearisation (DAQP; OSQP for long horizons), hard torque and "
+    "soft tilt/speed/position limits, preview, integral action; Python loop only (no "
+    "compiled form or C export)",
     _parse, _design, _build, default_dt=DEFAULT_DT, design_model="3d"),)
 """The kinds this module adds to :data:`ballbot.controllers.registry.CONTROLLERS`."""
