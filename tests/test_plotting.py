@@ -203,3 +203,37 @@ def test_yaw_plot_shows_yaw_and_its_reference(results):
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
     assert labels[:2] == ["psi [deg]", "psi_ref [deg]"]
     assert fig.axes[0].get_ylabel() == "yaw [deg]"
+
+
+def test_report_and_plotting_overlays_draw_the_same_panels(results):
+    # One panel drawer (plotting.draw_overlay) serves both the CLI's overlays and the
+    # reproduce report's: the same lines (degrees, one style per run, a cross where a run
+    # fell), only the figure layout differs.
+    from ballbot.report.figures import overlay_figure as report_overlay
+
+    ok, fell = results
+    names = plotting.overlay_signals([ok, fell])
+    figs = (plotting.overlay_figure([ok, fell], ["a", "b"], names),
+            report_overlay([ok, fell], ["a", "b"], names))
+    drawn = []
+    for fig in figs:
+        ax = fig.axes[0]
+        drawn.append([(ln.get_linestyle(), ln.get_marker(), len(ln.get_xdata()))
+                      for ln in ax.get_lines()])
+        assert ax.get_ylabel() == "phi [deg]"
+        np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(),
+                                      np.degrees(ok.signal("phi")))
+    assert drawn[0] == drawn[1]
+    assert [d[0] for d in drawn[0] if d[1] != "x"] == ["-", "--"]
+    assert drawn[0][-1][1] == "x"  # the open-loop run fell
+
+
+def test_overlay_signals_add_position_only_when_a_run_moves(results):
+    ok, _ = results
+    # the step reference moves the ball by 0.5 m (source: the fixture's Step((0.5, 0.2)))
+    assert float(np.ptp(ok.position(), axis=0).max()) > 0.02
+    assert plotting.overlay_signals([ok]) == ("phi", "theta", "x", "y")
+    still = simulate(Pendulum(), PD(3, 0.01), x0=np.zeros(10), t_final=0.5)
+    assert float(np.ptp(still.position(), axis=0).max()) == 0.0  # upright at rest stays
+    assert plotting.overlay_signals([still]) == ("phi", "theta")
+    assert plotting.overlay_signals([still, ok]) == ("phi", "theta", "x", "y")

@@ -42,7 +42,7 @@ def _display(values: np.ndarray, unit: str) -> tuple[np.ndarray, str]:
     return values, unit
 
 
-def _min_span(ax: Axes, span: float) -> None:
+def min_span(ax: Axes, span: float) -> None:
     """Widen the y range to at least ``span``, so round-off noise does not fill the axes."""
     lo, hi = ax.get_ylim()
     if hi - lo < span:
@@ -159,7 +159,7 @@ def _finish_time_plot(ax: Axes, result: SimResult, span: float, ylabel: str,
     ``span``, labels (``xlabel=False``: an upper panel of shared x), grid and legend."""
     mark_disturbances(ax, result)
     _mark_end(ax, result)
-    _min_span(ax, span)
+    min_span(ax, span)
     if xlabel:
         ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
@@ -451,23 +451,39 @@ def overlay_tilt_figure(results: Sequence[SimResult], labels: Sequence[str], *,
     return overlay_figure(results, labels, ("phi", "theta"), title=title)
 
 
+def overlay_signals(results: Sequence[SimResult]) -> tuple[str, ...]:
+    """Roll and pitch, and x and y where a run moves the ball by more than 2 cm: the signals
+    an overlay of ``results`` shows."""
+    moved = any(float(np.ptp(r.position(), axis=0).max()) > _MOVED_M for r in results)
+    return ("phi", "theta", "x", "y") if moved else ("phi", "theta")
+
+
+def draw_overlay(ax: Axes, results: Sequence[SimResult], labels: Sequence[str],
+                 name: str) -> str:
+    """Signal ``name`` of several runs on one axes (angles in degrees, one line style per run,
+    a cross where a run stopped early); returns the unit shown."""
+    unit = ""
+    for j, (result, label) in enumerate(zip(results, labels, strict=True)):
+        values, unit = _display(result.signal(name), result.unit(name))
+        line = ax.plot(result.time, values, label=label,
+                       linestyle=("-", "--", ":", "-.")[j % 4])[0]
+        if not result.ok:
+            ax.plot(result.time[-1], values[-1], "x", color=line.get_color())
+    min_span(ax, _ANGLE_SPAN_DEG if unit.startswith("deg") else _POSITION_SPAN_M)
+    return unit
+
+
 def overlay_figure(results: Sequence[SimResult], labels: Sequence[str],
                    names: Sequence[str], *, title: str | None = None) -> Figure:
-    """Signals of several runs, one panel per signal (angles in degrees).
+    """Signals of several runs, one panel per signal (:func:`draw_overlay`).
 
-    A run that stopped early (fell, diverged) ends with a cross. ``title`` defaults to the
-    labels joined by "vs", with the first run's robot, plant and controller.
+    ``title`` defaults to the labels joined by "vs", with the first run's robot, plant and
+    controller.
     """
     _check_labels(results, labels)
     fig, axes = _new_figure(len(names))
     for ax, name in zip(axes, names, strict=True):
-        unit = ""
-        for result, label in zip(results, labels, strict=True):
-            values, unit = _display(result.signal(name), result.unit(name))
-            line = ax.plot(result.time, values, label=label)[0]
-            if not result.ok:
-                ax.plot(result.time[-1], values[-1], "x", color=line.get_color())
-        _min_span(ax, _ANGLE_SPAN_DEG if unit.startswith("deg") else _POSITION_SPAN_M)
+        unit = draw_overlay(ax, results, labels, name)
         ax.set_ylabel(f"{name} [{unit or '-'}]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -487,6 +503,4 @@ def overlay_runs(results: Sequence[SimResult], labels: Sequence[str], path: str 
     What ``ballbot compare`` draws (``comparison.png``).
     """
     _check_labels(results, labels)
-    moved = any(float(np.ptp(r.position(), axis=0).max()) > _MOVED_M for r in results)
-    names = ("phi", "theta", "x", "y") if moved else ("phi", "theta")
-    return _save(overlay_figure(results, labels, names, title=title), path)
+    return _save(overlay_figure(results, labels, overlay_signals(results), title=title), path)

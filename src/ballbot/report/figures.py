@@ -20,7 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ballbot.plotting import draw_reference_path, mark_disturbances
+from ballbot.plotting import draw_overlay, draw_reference_path, mark_disturbances, min_span
 from ballbot.simulation.result import SimResult
 
 DPI = 100
@@ -56,13 +56,6 @@ def png_bytes(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def _min_span(ax: Axes, span: float) -> None:
-    lo, hi = ax.get_ylim()
-    if hi - lo < span:
-        mid = 0.5 * (lo + hi)
-        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
-
-
 def _finish(ax: Axes, ylabel: str, legend: bool = True) -> None:
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
@@ -91,7 +84,7 @@ def angles_figure(result: SimResult, names: Sequence[str] = ("phi", "theta"),
             ax.plot(t, np.degrees(result.signal(ref)), "--", label=ref)
         mark_disturbances(ax, result)
         _mark_end(ax, result)
-        _min_span(ax, _ANGLE_SPAN_DEG)
+        min_span(ax, _ANGLE_SPAN_DEG)
         _finish(ax, f"{name} [deg]")
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
@@ -131,7 +124,7 @@ def position_figure(result: SimResult, title: str = "") -> Figure:
                 label=f"{name}_ref")
         mark_disturbances(ax, result)
         _mark_end(ax, result)
-        _min_span(ax, _POSITION_SPAN_M)
+        min_span(ax, _POSITION_SPAN_M)
         _finish(ax, f"{name} [m]")
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
@@ -147,7 +140,7 @@ def velocity_figure(result: SimResult, title: str = "") -> Figure:
         ax.plot(t, result.reference(ref), "--", drawstyle="steps-post", label=ref)
         mark_disturbances(ax, result)
         _mark_end(ax, result)
-        _min_span(ax, _POSITION_SPAN_M)
+        min_span(ax, _POSITION_SPAN_M)
         _finish(ax, f"{name} [m/s]")
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
@@ -173,7 +166,7 @@ def torque_figure(result: SimResult, title: str = "") -> Figure:
             ax.axhline(-lim, color="0.4", lw=0.8, ls="-.")
     mark_disturbances(ax, result)
     _mark_end(ax, result)
-    _min_span(ax, _TORQUE_SPAN_NM)
+    min_span(ax, _TORQUE_SPAN_NM)
     ax.set_xlabel("time [s]")
     ax.set_title(title, fontsize=9)
     _finish(ax, "torque [N m]")
@@ -214,7 +207,7 @@ def estimate_figure(result: SimResult, pairs: Sequence[tuple[str, str]],
                 label=f"{state} (true)")
         mark_disturbances(ax, result)
         _mark_end(ax, result)
-        _min_span(ax, _ANGLE_SPAN_DEG if scale != 1.0 else _POSITION_SPAN_M)
+        min_span(ax, _ANGLE_SPAN_DEG if scale != 1.0 else _POSITION_SPAN_M)
         _finish(ax, f"{state} [{shown or '-'}]")
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
@@ -277,25 +270,14 @@ def motor_figure(result: SimResult, title: str = "") -> Figure:
 
 def overlay_figure(results: Sequence[SimResult], labels: Sequence[str],
                    names: Sequence[str] = ("phi", "theta"), title: str = "") -> Figure:
-    """Several runs on the same axes, one panel per signal (Pham Fig. 10: step vs ramp).
-
-    Angles are shown in degrees; a run that stopped early ends with a cross.
-    """
+    """Several runs on the same axes, one panel per signal (Pham Fig. 10: step vs ramp), in
+    the report's layout; each panel is :func:`ballbot.plotting.draw_overlay`'s."""
     if len(results) != len(labels) or not results:
         raise ValueError("need one label per result, and at least one result")
     fig, axes = _figure(len(names))
     for ax, name in zip(axes, names, strict=True):
-        unit = results[0].unit(name)
-        scale = 180.0 / math.pi if unit.startswith("rad") else 1.0
-        shown = unit.replace("rad", "deg") if scale != 1.0 else unit
-        for j, (res, label) in enumerate(zip(results, labels, strict=True)):
-            (line,) = ax.plot(res.time, scale * res.signal(name), label=label,
-                              linestyle=("-", "--", ":", "-.")[j % 4])
-            if not res.ok:
-                ax.plot(res.time[-1], scale * res.signal(name)[-1], "x",
-                        color=line.get_color())
-        _min_span(ax, _ANGLE_SPAN_DEG if scale != 1.0 else _POSITION_SPAN_M)
-        _finish(ax, f"{name} [{shown or '-'}]")
+        unit = draw_overlay(ax, results, labels, name)
+        _finish(ax, f"{name} [{unit or '-'}]")
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("time [s]")
     return fig

@@ -35,9 +35,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ballbot.errors import BallbotInputError
+from ballbot.plotting import overlay_signals
 from ballbot.report.figures import (
     PaperFigure,
     figure_label,
@@ -603,8 +602,7 @@ def _overlay(runs: list[ScenarioRun], key: str, label: str,
     cache_key = (key, label + "|" + ",".join(names))
     if cache_key not in cache:
         results = [r.result for r in runs]
-        moved = any(float(np.ptp(res.position(), axis=0).max()) > 0.02 for res in results)
-        signals = ("phi", "theta", "x", "y") if moved else ("phi", "theta")
+        signals = overlay_signals(results)
         fig = overlay_figure(results, [r.name for r in runs], signals,
                              title=f"{PAPERS[key].title.split(':')[0]} {label}: "
                                    + (" vs ".join(names) if len(names) <= 2
