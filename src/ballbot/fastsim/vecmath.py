@@ -30,7 +30,7 @@ How: ``tanh(x) = sign(x) e / (e + 2)`` with ``e = expm1(2 |x|)``; ``expm1(y) = 2
 (2^k - 1)`` with ``k = round(y / ln 2)`` and ``|r| <= ln(2) / 2`` (Cody-Waite: ``ln 2`` in two
 parts, the first with 32 bits so that ``k ln2_hi`` is exact), ``expm1(r)`` by its Taylor series
 to degree 13 (truncation below ``|r|^14 / 14! < 4.3e-18``, 0.02 ulp; Estrin's scheme),
-``2^k`` from the bits of ``k`` by selects;
+``2^k`` by shifting the low bits of the rounded ``k`` into the exponent field;
 ``|x|`` is clamped to 22, where ``tanh`` rounds to 1. ``sin`` and ``cos``: ``x = n pi/2 + r``
 with ``pi/2`` in three 33-bit parts and their tails (fdlibm's ``__ieee754_rem_pio2``
 for medium arguments, all three steps always: 151 bits of ``pi/2``, the
@@ -45,7 +45,9 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 # error_model="numpy": no zero-division check (it would stop the vectoriser); no division here
 # can be by zero (e + 2 >= 2).
@@ -91,11 +93,18 @@ _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
 
-@njit(**_JIT)
-def _pow2_bit(s, t, bit, power):
-    """One step of 2^k from the bits of k: (s * power, t - bit) if t >= bit, else (s, t)."""
-    c = t >= bit
-    return s * (power if c else 1.0), t - (bit if c else 0.0)
+@intrinsic
+def _pow2_rounded(typingctx, t):
+    """2^k from ``t = v + _ROUND`` (k = round(v) in the low bits of t's significand, |k| < 1023):
+    the low 12 bits of t shifted into the exponent field of 1.0 (integer shift and add on the
+    bits: exact, and AVX2 has them for 4 lanes, vpsllq and vpaddq)."""
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        bits = builder.bitcast(args[0], i64)
+        e = builder.add(builder.shl(bits, ir.Constant(i64, 52)),
+                        ir.Constant(i64, 0x3FF0000000000000))
+        return builder.bitcast(e, ir.DoubleType())
+    return types.float64(types.float64), codegen
 
 
 @njit(**_JIT)
@@ -104,7 +113,8 @@ def tanh_fast(x):
     a = abs(x)
     a = _TANH_CLAMP if a > _TANH_CLAMP else a  # NaN stays NaN
     y = a + a
-    kf = (y * _INV_LN2 + _ROUND) - _ROUND  # k in [0, 64]
+    t = y * _INV_LN2 + _ROUND
+    kf = t - _ROUND  # k in [0, 64]
     r = (y - kf * _LN2_HI) - kf * _LN2_LO  # the first difference is exact (Sterbenz)
     # expm1(r) = r + r^2 p(r), p by Estrin's scheme: a third of Horner's latency (the lone
     # rollout waits on it), the same operation count in the lanes
@@ -115,16 +125,10 @@ def tanh_fast(x):
     b2 = (_E10 + r * _E11) + r2 * (_E12 + r * _E13)
     p = (b0 + r4 * b1) + (r4 * r4) * b2
     u = r + r2 * p  # expm1(r)
-    # s = 2^k from the bits of k, a chain of selects on exact powers of two. (Finding the bits
-    # independently, by rounding k / 2^i, shortens the chain, but LLVM then no longer
-    # vectorised the lanes' loop: 4x slower there, measured.)
-    s, t = _pow2_bit(1.0, kf, 64.0, 18446744073709551616.0)
-    s, t = _pow2_bit(s, t, 32.0, 4294967296.0)
-    s, t = _pow2_bit(s, t, 16.0, 65536.0)
-    s, t = _pow2_bit(s, t, 8.0, 256.0)
-    s, t = _pow2_bit(s, t, 4.0, 16.0)
-    s, t = _pow2_bit(s, t, 2.0, 4.0)
-    s, t = _pow2_bit(s, t, 1.0, 2.0)
+    # s = 2^k from the bits of t (an integer shift and add: exact). A chain of 7 selects on
+    # the bits of k, as before, computed the same value at 1.3 ns more per value in the lanes;
+    # finding the bits by rounding k / 2^i stopped LLVM vectorising the lanes' loop.
+    s = _pow2_rounded(t)
     e = s * u + (s - 1.0)  # expm1(y)
     return math.copysign(e / (e + 2.0), x)
 
