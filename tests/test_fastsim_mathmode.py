@@ -92,6 +92,16 @@ def test_sin_cos_fast_are_within_their_bound_of_libm_everywhere(kind, libm_kind)
     assert np.array_equal(reduced, fast[inside])
     pair, _ = _both(8 if kind == _SIN else 9, libm_kind, x)
     assert np.array_equal(pair, fast, equal_nan=True)
+    # below SMALL_MAX the reduction is the identity: sincos_small (the lanes' loop when no
+    # angle of a block is larger, no reduction) gives the bits of the reduced form, -0.0 too
+    edge = np.nextafter(vecmath.SMALL_MAX, 0.0)
+    small = np.concatenate([x[np.abs(x) < vecmath.SMALL_MAX], np.linspace(-edge, edge, 500_001),
+                            [edge, -edge, 0.0, -0.0]])
+    assert vecmath.SMALL_MAX < math.pi / 4 and small.size > 600_000
+    unreduced, _ = _both(10 if kind == _SIN else 11, libm_kind, small)
+    reduced, _ = _both(kind + 2, libm_kind, small)
+    assert np.array_equal(unreduced, reduced)
+    assert np.array_equal(np.signbit(unreduced), np.signbit(reduced))
     nan_fast, _ = _both(kind, libm_kind, [np.nan])
     assert np.isnan(nan_fast[0])
 
@@ -114,14 +124,25 @@ def test_exact_is_the_default_math_mode_everywhere():
     exact = kernel_source(plant.options, law, key="k")
     assert exact == kernel_source(plant.options, law, key="k", math_mode="exact")
     fast = kernel_source(plant.options, law, key="k", math_mode="fast")
-    for name in ("sin_fast", "cos_fast", "tanh_fast", "sin_reduced", "cos_reduced", "vecmath"):
+    for name in ("sin_fast", "cos_fast", "tanh_fast", "sincos_small", "sincos_reduced",
+                 "SMALL_MAX", "vecmath"):
         assert name not in exact
         assert name in fast
-    # in fast mode the model functions call libm only in the lanes' fix-up for huge angles
+    # in fast mode the model functions call libm only in the lanes' fix-up for huge angles:
+    # every libm call stands right under an `if not abs(...) < REDUCE_MAX:`
     model = fast[fast.index("def rhs_one"):fast.index("def external_jacobians")]
-    assert "= sin(" not in model.replace("= sin(a_", "")
-    assert "= cos(" not in model.replace("= cos(a_", "") and "tanh(" not in model.replace(
-        "tanh_fast(", "")
+    guard = None
+    calls = 0
+    for line in model.splitlines():
+        depth = len(line) - len(line.lstrip())
+        if guard is not None and depth <= guard:
+            guard = None
+        if line.strip().startswith("if not abs(") and "< REDUCE_MAX:" in line:
+            guard = depth
+        elif any(f" {f}(" in line for f in ("sin", "cos", "tanh")):
+            assert guard is not None, line
+            calls += 1
+    assert calls == 8  # the 3 angles reduced, and the yaw alone (the tilts small)
 
 
 def test_unknown_math_mode_is_one_line_error():

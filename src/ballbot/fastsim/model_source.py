@@ -56,8 +56,9 @@ MATH_MODES = ("exact", "fast")
 # fast mode: the function printed for a libm call, in scalar code and in the lane loops
 _FAST_CALLS = {"sin": "sin_fast", "cos": "cos_fast", "tanh": "tanh_fast"}
 _FAST_LANE_CALLS = {"sin": "sin_reduced", "cos": "cos_reduced", "tanh": "tanh_fast"}
-FAST_IMPORT = ("from ballbot.fastsim.vecmath import REDUCE_MAX, cos_fast, cos_reduced, "
-               "sin_fast, sin_reduced, sincos_fast, tanh_fast")
+FAST_IMPORT = ("from ballbot.fastsim.vecmath import REDUCE_MAX, SMALL_MAX, cos_fast, "
+               "cos_reduced, sin_fast, sin_reduced, sincos_fast, sincos_reduced, sincos_small, "
+               "tanh_fast")
 """The kernel module's import of the fast mode's functions."""
 
 
@@ -255,7 +256,9 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     lines = [_JIT_LINE, f"def {header}:",
              f'    """Outputs of {L} rollouts into dx, lane-minor (W: {rows} x {L} scratch)."""']
     # (A) sin / cos of the inputs, per lane
-    if own:
+    if own and lane_calls:
+        lines += _fast_trig_lines(rhs, own, tr_row, L)
+    elif own:
         lines.append(f"    for j in range({L}):")
         need = set().union(*(_names(ast.parse(trig_args[k], mode="eval")) for k in own.values()))
         lines += _unpack_lines(rhs, need, L, ind)
@@ -307,6 +310,59 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     for i, e in enumerate(outputs):
         lines.append(f"{ind}dx[{i * L} + j] = {ast.unparse(e)}")
     return "\n".join(lines) + "\n", rows
+
+
+def _fast_trig_lines(rhs: _Rhs, own: dict[tuple[str, str], int], tr_row: dict[int, int],
+                     lanes: int) -> list[str]:
+    """Fast mode's loop (A): the sines and cosines of the angles of all lanes into W, vectorised.
+
+    A first loop counts per angle the lanes with ``|a| >= SMALL_MAX`` (integer sums: it
+    vectorises). Where none has one (the tilts, and a yaw near 0), one loop of ``sincos_small``
+    (no reduction); where only the yaw has, the same with ``sincos_reduced`` for the yaw (a
+    turning robot); else ``sincos_reduced`` for every angle (one reduction for both functions).
+    Then a loop hands the reduced angles' ``|a| >= REDUCE_MAX`` (and NaN) to libm. Per value
+    this gives ``sincos_fast``'s bits (``sincos_small`` and ``sincos_reduced`` agree where both
+    apply). The angles share their loops: per angle, the loops were small enough for LLVM to
+    unroll them fully, and the unrolled code stayed scalar; with a trip count unknown to LLVM
+    they vectorised but ran slower (measured).
+    """
+    from ballbot.models.states import IX
+
+    taken = set(rhs.unpack) | {s.targets[0].id for s in rhs.stmts}
+    if any(n.startswith(("vn_", "vs_", "vc_")) for n in taken):
+        raise RuntimeError("generated names must not start with vn_, vs_ or vc_")
+    ind = "        "
+    args = sorted({a for _, a in own})
+    yaw = [a for a in args if rhs.unpack.get(a) == ("x", IX["psi"])]
+    tilts = [a for a in args if a not in yaw]
+    need = set().union(*(_names(ast.parse(a, mode="eval")) for a in args))
+    unpack = ["    " + u for u in _unpack_lines(rhs, need, lanes, ind)]
+
+    def stores(indent: str, arg: str, s: str, c: str) -> list[str]:
+        return [f"{indent}W[{tr_row[k] * lanes} + j] = {s if f == 'sin' else c}"
+                for (f, a), k in own.items() if a == arg]
+
+    def loops(reduced: list[str]) -> list[str]:
+        out = [f"        for j in range({lanes}):", *unpack]
+        for m, arg in enumerate(args):
+            fn = "sincos_reduced" if arg in reduced else "sincos_small"
+            out.append(f"{ind}    vs_{m}, vc_{m} = {fn}({arg})")
+            out += stores(ind + "    ", arg, f"vs_{m}", f"vc_{m}")
+        out += [f"        for j in range({lanes}):", *unpack]  # the rare huge argument: libm
+        for arg in reduced:
+            out.append(f"{ind}    if not abs({arg}) < REDUCE_MAX:")
+            out += stores(ind + "        ", arg, f"sin({arg})", f"cos({arg})")
+        return out
+
+    lines = ["    vn_0 = 0", "    vn_1 = 0", f"    for j in range({lanes}):",
+             *[u[4:] for u in unpack]]
+    lines += [f"{ind}vn_0 += 0 if abs({a}) < SMALL_MAX else 1" for a in tilts]
+    lines += [f"{ind}vn_1 += 0 if abs({a}) < SMALL_MAX else 1" for a in yaw]
+    lines += ["    if vn_0 + vn_1 == 0:", *loops([])[:-len(unpack) - 1]]
+    if yaw:
+        lines += ["    elif vn_0 == 0:", *loops(yaw)]
+    lines += ["    else:", *loops(args)]
+    return lines
 
 
 def _function(module_source: str, name: str) -> ast.FunctionDef:

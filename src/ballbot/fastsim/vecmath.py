@@ -61,6 +61,10 @@ REDUCE_MAX = 1.0e6
 """Below this ``|x|`` [rad] sin and cos reduce the argument in arithmetic (fdlibm's medium
 range is 2^20 pi/2 = 1.65e6); above, and for inf and NaN, they call libm."""
 
+SMALL_MAX = 0.785
+"""Below this ``|x|`` [rad] (just under pi/4: ``round(x 2/pi)`` is 0) the reduction of sin and
+cos is the identity: :func:`sincos_small` skips it and gives the same bits."""
+
 _ROUND = 6755399441055744.0  # 1.5 * 2^52: (v + _ROUND) - _ROUND rounds v to an integer (|v| < 2^51)
 
 # tanh
@@ -186,6 +190,14 @@ def sincos_reduced(x):
 
 
 @njit(**_JIT)
+def sincos_small(x):
+    """(sin(x), cos(x)) for ``|x| <`` :data:`SMALL_MAX`: the kernels on x itself, bitwise
+    :func:`sincos_reduced` there (its reduction gives n = 0, y0 = x and y1 = +0 exactly: every
+    step subtracts a product of fn = +0; measured on every test point too)."""
+    return _kernel_sin(x, 0.0), _kernel_cos(x, 0.0)
+
+
+@njit(**_JIT)
 def sin_reduced(x):
     """sin(x) for |x| < :data:`REDUCE_MAX` (no call, no branch: vectorises)."""
     return sincos_reduced(x)[0]
@@ -198,36 +210,36 @@ def cos_reduced(x):
 
 
 @njit(**_JIT)
+def sincos_fast(x):
+    """(sin_fast(x), cos_fast(x)): :func:`sincos_small`, :func:`sincos_reduced` (the reduction
+    and both kernels once) or libm, by ``|x|``; the lanes choose per block the same way, so a
+    value is the same bits in both (the first two agree where both apply)."""
+    a = abs(x)
+    if a < SMALL_MAX:
+        return sincos_small(x)
+    if a < REDUCE_MAX:
+        return sincos_reduced(x)
+    return math.sin(x), math.cos(x)
+
+
+@njit(**_JIT)
 def sin_fast(x):
-    """sin(x) for every double: :func:`sin_reduced`, or libm beyond :data:`REDUCE_MAX`."""
-    if abs(x) < REDUCE_MAX:
-        return sin_reduced(x)
-    return math.sin(x)
+    """sin(x) for every double: :func:`sincos_fast`'s sine."""
+    return sincos_fast(x)[0]
 
 
 @njit(**_JIT)
 def cos_fast(x):
-    """cos(x) for every double: :func:`cos_reduced`, or libm beyond :data:`REDUCE_MAX`."""
-    if abs(x) < REDUCE_MAX:
-        return cos_reduced(x)
-    return math.cos(x)
-
-
-@njit(**_JIT)
-def sincos_fast(x):
-    """(sin_fast(x), cos_fast(x)), the reduction and both kernels once (scalar code: the
-    lone rollout's pairs of one angle)."""
-    if abs(x) < REDUCE_MAX:
-        return sincos_reduced(x)
-    return math.sin(x), math.cos(x)
+    """cos(x) for every double: :func:`sincos_fast`'s cosine."""
+    return sincos_fast(x)[1]
 
 
 @njit(**_JIT)
 def apply(kind, x, out):
     """out[i] = f(x[i]) for the arrays of a test or benchmark: kind 0 tanh_fast, 1 sin_fast,
     2 cos_fast, 3 sin_reduced, 4 cos_reduced, 5 libm tanh, 6 libm sin, 7 libm cos, 8 and 9
-    sincos_fast's sine and cosine (the loops over the arithmetic ones vectorise as in the
-    kernel)."""
+    sincos_fast's sine and cosine, 10 and 11 sincos_small's (the loops over the arithmetic
+    ones vectorise as in the kernel)."""
     n = x.shape[0]
     if kind == 0:
         for i in range(n):
@@ -256,6 +268,12 @@ def apply(kind, x, out):
     elif kind == 8:
         for i in range(n):
             out[i] = sincos_fast(x[i])[0]
-    else:
+    elif kind == 9:
         for i in range(n):
             out[i] = sincos_fast(x[i])[1]
+    elif kind == 10:
+        for i in range(n):
+            out[i] = sincos_small(x[i])[0]
+    else:
+        for i in range(n):
+            out[i] = sincos_small(x[i])[1]
