@@ -8,17 +8,17 @@ Intel's SVML, the vector library numba can use, is not available to this numba: 
 llvmlite is built without the SVML patch (``llvmlite.binding.has_svml`` is False even with
 ``icc_rt`` installed; docs/performance.md).
 
-Error bounds against libm (glibc; asserted in ``tests/test_vecmath.py`` over dense grids, random
-samples, the points next to the multiples of pi/2 and the edge cases), in units in the last place
-(ulp) of the larger of the two results:
+Error bounds against libm (glibc; asserted in ``tests/test_fastsim_mathmode.py`` over dense
+grids, random samples, the points next to the multiples of pi/2 and the edge cases), in units in
+the last place (ulp) of the larger of the two results:
 
 * ``tanh_fast(x)``, every double ``x``: within :data:`TANH_ULPS` (5) of libm's ``tanh`` (the
   sign of zero included; NaN gives NaN; ``|x| >= 22`` gives +-1 as libm). Derivation: the
-  relative error against the true tanh is below 2.5 * 2^-53 (``expm1(r)`` within 0.92 * 2^-53,
-  ``e`` within 1.8 * 2^-53 where ``k = 1`` and 0.92 * 2^-53 where ``k = 0``, damped by
-  ``2 / (e + 2)``, then the rounding of ``e + 2`` and of the division), glibc's ``tanh`` is
-  documented within 2 ulp; measured: 2.50 ulp from the true value (glibc's: 2.13), 4 ulp from
-  glibc's.
+  relative error against the true tanh is below about 2.8 * 2^-53 (``expm1(r)`` within
+  1.2 * 2^-53: its polynomial's 0.27 * 2^-53 and the roundings of ``r + r^2 p``; ``e`` within
+  2.1 * 2^-53 where ``k = 1`` and 1.2 * 2^-53 where ``k = 0``, damped by ``2 / (e + 2)``,
+  then the rounding of ``e + 2`` and of the division), glibc's ``tanh`` is documented within
+  2 ulp; measured: 2.55 ulp from the true value (glibc's: 2.14), 4 ulp from glibc's.
 * ``sin_reduced(x)``, ``cos_reduced(x)``, ``|x| < REDUCE_MAX``: within :data:`TRIG_ULPS` (2)
   of libm's result (fdlibm's reduction is exact to far below an ulp of the result in this
   range, next to the zeros too, and its kernels are below 1 ulp; glibc's sin and cos are
@@ -28,8 +28,8 @@ samples, the points next to the multiples of pi/2 and the edge cases), in units 
 
 How: ``tanh(x) = sign(x) e / (e + 2)`` with ``e = expm1(2 |x|)``; ``expm1(y) = 2^k expm1(r) +
 (2^k - 1)`` with ``k = round(y / ln 2)`` and ``|r| <= ln(2) / 2`` (Cody-Waite: ``ln 2`` in two
-parts, the first with 32 bits so that ``k ln2_hi`` is exact), ``expm1(r)`` by its Taylor series
-to degree 13 (truncation below ``|r|^14 / 14! < 4.3e-18``, 0.02 ulp; Estrin's scheme),
+parts, the first with 32 bits so that ``k ln2_hi`` is exact), ``expm1(r) = r + r^2 p(r)``
+with ``p`` the minimax polynomial of degree 9 (``benchmarks/vecmath_fit.py``; Estrin's scheme),
 ``2^k`` by shifting the low bits of the rounded ``k`` into the exponent field;
 ``|x|`` is clamped to 22, where ``tanh`` rounds to 1. ``sin`` and ``cos``: ``x = n pi/2 + r``
 with ``pi/2`` in three 33-bit parts and their tails (fdlibm's ``__ieee754_rem_pio2``
@@ -72,9 +72,20 @@ _TANH_CLAMP = 22.0  # 1 - tanh(22) = 1.6e-19 < 2^-54: tanh rounds to 1 beyond
 _INV_LN2 = 1.44269504088896338700e00
 _LN2_HI = 6.93147180369123816490e-01  # 32 bits: k * _LN2_HI is exact for k < 2^21
 _LN2_LO = 1.90821492927058770002e-10
-_E2, _E3, _E4, _E5, _E6, _E7 = (1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040)
-_E8, _E9, _E10, _E11 = 1.0 / 40320, 1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800
-_E12, _E13 = 1.0 / 479001600, 1.0 / 6227020800
+# expm1(r) = r + r^2 p(r), |r| <= ln(2) / 2: p the minimax polynomial of degree 9 for the
+# relative error of expm1, printed by `python benchmarks/vecmath_fit.py --degree 9` (Remez in
+# 60 digits, coefficients rounded to doubles): 0.27 x 2^-53 (Taylor's of degree 13, before:
+# 0.01 x 2^-53, two more multiply-adds; tanh 0.2 ns faster per value in the lanes)
+_P0 = 0.5000000000000007
+_P1 = 0.16666666666666696
+_P2 = 0.0416666666665625
+_P3 = 0.008333333333293249
+_P4 = 0.0013888888936151155
+_P5 = 0.00019841269986843162
+_P6 = 2.4801499787519962e-05
+_P7 = 2.7557116972372375e-06
+_P8 = 2.7628216429333127e-07
+_P9 = 2.516134416798723e-08
 
 # sin, cos: fdlibm (e_rem_pio2.c, k_sin.c, k_cos.c; Sun Microsystems, freely redistributable)
 _INV_PIO2 = 6.36619772367581382433e-01
@@ -124,9 +135,9 @@ def tanh_fast(x):
     # rollout waits on it), the same operation count in the lanes
     r2 = r * r
     r4 = r2 * r2
-    b0 = (_E2 + r * _E3) + r2 * (_E4 + r * _E5)
-    b1 = (_E6 + r * _E7) + r2 * (_E8 + r * _E9)
-    b2 = (_E10 + r * _E11) + r2 * (_E12 + r * _E13)
+    b0 = (_P0 + r * _P1) + r2 * (_P2 + r * _P3)
+    b1 = (_P4 + r * _P5) + r2 * (_P6 + r * _P7)
+    b2 = _P8 + r * _P9
     p = (b0 + r4 * b1) + (r4 * r4) * b2
     u = r + r2 * p  # expm1(r)
     # s = 2^k from the bits of t (an integer shift and add: exact). A chain of 7 selects on
