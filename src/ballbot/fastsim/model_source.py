@@ -28,7 +28,8 @@ Math modes (``math_mode``): ``"exact"`` prints libm's ``sin``, ``cos`` and ``tan
 generated code calls them (the reference simulator's arithmetic); ``"fast"`` prints the
 arithmetic versions of :mod:`ballbot.fastsim.vecmath` instead (bounded error against libm), so
 that ``rhs_lanes`` computes them for all lanes in vector instructions: the trigonometric loop
-calls ``sin_reduced``/``cos_reduced`` (a second loop hands the rare ``|x| >= REDUCE_MAX`` to
+calls ``sincos_small`` where a block's angles are all below ``SMALL_MAX`` (no reduction),
+``sincos_reduced`` for the others (and a second loop hands the rare ``|x| >= REDUCE_MAX`` to
 libm), the ``tanh`` loop ``tanh_fast``; ``rhs_one`` and ``rk4_step_one`` call ``sincos_fast``
 (for the sine and cosine of one angle), ``sin_fast``, ``cos_fast`` and ``tanh_fast``, the same
 values, so a block and its single runs agree bitwise in either mode. Only the plant's equations
@@ -55,10 +56,10 @@ MATH_MODES = ("exact", "fast")
 """The math modes of the printed model (module docstring); ``"exact"`` is the default."""
 # fast mode: the function printed for a libm call, in scalar code and in the lane loops
 _FAST_CALLS = {"sin": "sin_fast", "cos": "cos_fast", "tanh": "tanh_fast"}
-_FAST_LANE_CALLS = {"sin": "sin_reduced", "cos": "cos_reduced", "tanh": "tanh_fast"}
+# (the lanes' sines and cosines: _fast_trig_lines, by the size of a block's angles)
+_FAST_LANE_CALLS = {"sin": "sincos_reduced", "cos": "sincos_reduced", "tanh": "tanh_fast"}
 FAST_IMPORT = ("from ballbot.fastsim.vecmath import REDUCE_MAX, SMALL_MAX, cos_fast, "
-               "cos_reduced, sin_fast, sin_reduced, sincos_fast, sincos_reduced, sincos_small, "
-               "tanh_fast")
+               "sin_fast, sincos_fast, sincos_reduced, sincos_small, tanh_fast")
 """The kernel module's import of the fast mode's functions."""
 
 
@@ -187,8 +188,9 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     Loops: (A) per lane, ``sin``/``cos`` of the inputs into W; (B) vectorised, every statement
     that does not depend on a ``tanh``; the ``tanh`` arguments and the values used later into W;
     (T) per lane, the ``tanh``; (C) vectorised, the rest, and the outputs into ``dx``. In fast
-    mode (A) and (T) are vectorised too (:func:`call_names`), and (A) is followed by a loop
-    that recomputes with libm the lanes whose argument is beyond ``REDUCE_MAX``.
+    mode (A) and (T) are vectorised too (:func:`call_names`); (A) is then
+    :func:`_fast_trig_lines` (no reduction where a block's angles are small, and libm for the
+    lanes whose argument is beyond ``REDUCE_MAX``).
     """
     lane_calls = call_names(math_mode, lanes=True)
     scalar_calls = call_names(math_mode)
@@ -258,21 +260,12 @@ def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",
     # (A) sin / cos of the inputs, per lane
     if own and lane_calls:
         lines += _fast_trig_lines(rhs, own, tr_row, L)
-    elif own:
+    elif own:  # exact mode: libm per lane
         lines.append(f"    for j in range({L}):")
         need = set().union(*(_names(ast.parse(trig_args[k], mode="eval")) for k in own.values()))
         lines += _unpack_lines(rhs, need, L, ind)
         for (fname, arg), k in own.items():
-            lines.append(f"{ind}{w(tr_row[k])} = {lane_calls.get(fname, fname)}({arg})")
-        if lane_calls:  # the rare huge argument: libm, lane by lane
-            lines.append(f"    for j in range({L}):")
-            lines += _unpack_lines(rhs, need, L, ind)
-            for m, arg in enumerate(sorted({a for _, a in own})):
-                lines.append(f"{ind}a_{m} = {arg}")
-                lines.append(f"{ind}if not abs(a_{m}) < REDUCE_MAX:")
-                for (fname, arg2), k in own.items():
-                    if arg2 == arg:
-                        lines.append(f"{ind}    {w(tr_row[k])} = {fname}(a_{m})")
+            lines.append(f"{ind}{w(tr_row[k])} = {fname}({arg})")
     # (B) everything that does not need a scalar call
     lines.append(f"    for j in range({L}):")
     need_b = set().union(*(_names(s.value) for s in pre), *(_names(a) for _, a in scal))
