@@ -222,3 +222,53 @@ def test_fast_mode_blocks_with_sensors_equal_single_runs():
         np.testing.assert_array_equal(batch.result(i).states, single.states)
         np.testing.assert_array_equal(batch.result(i).signals["x_meas"],
                                       single.signals["x_meas"])
+
+
+@pytest.mark.slow  # compiles the fast model block's rhs_lanes and rhs_one (about 15 s)
+def test_fast_lanes_equal_rhs_one_on_every_path_of_the_angles(tmp_path, monkeypatch):
+    """Fast mode's rhs_lanes picks per block how it computes the angles' sines and cosines (no
+    reduction when all are below SMALL_MAX, the yaw alone reduced, all reduced, libm beyond
+    REDUCE_MAX and for NaN); rhs_one picks per value. Every path gives each lane rhs_one's bits."""
+    import importlib
+
+    from ballbot.fastsim import model_source as ms
+    from ballbot.fastsim.compiled import LANES
+    from ballbot.models.threed import Ballbot3D
+    from ballbot.params import Friction
+    from ballbot.robotfile import load_robot
+
+    rough = dataclasses.replace(load_robot("pham-ball-segway"), friction=Friction(
+        ball_ground_viscous=0.5, ball_ground_coulomb=1.0, ball_body_viscous=0.1,
+        ball_body_coulomb=0.05, smoothing_velocity=0.01))
+    plant = Ballbot3D(rough)
+    opts = plant.options
+    src = ms.model_block(opts, LANES, ms.model_module_text(opts), "fast")
+    (tmp_path / "fast_block.py").write_text(
+        "from math import cos, sin, sqrt, tan, tanh\nfrom numba import njit\n"
+        + ms.FAST_IMPORT + "\n" + src, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    k = importlib.import_module("fast_block")
+    px = np.empty(k.N_PX)
+    k.prepare_parameters(np.ascontiguousarray(plant.parameters, dtype=float), px)
+    pl = np.repeat(px, LANES)
+    rng = np.random.default_rng(6)
+    n_x = opts.n_x
+    cases = {"all small": (0.05, 0.3), "yaw reduced": (0.05, 20.0), "all reduced": (2.0, 20.0)}
+    for name, (tilt, yaw) in cases.items():
+        for huge in (False, True):
+            x = np.zeros((LANES, n_x))
+            x[:, 2:4] = rng.uniform(-tilt, tilt, (LANES, 2))
+            x[:, 4] = rng.uniform(-yaw, yaw, LANES)
+            x[:, 5:] = rng.normal(size=(LANES, n_x - 5)) * 0.05
+            if name == "all reduced":
+                x[0, 2] = 1.5  # at least one tilt beyond SMALL_MAX
+            if huge:  # the libm fix-up: beyond REDUCE_MAX, and NaN
+                x[1, 4], x[2, 3] = 3.0e7, np.nan
+            dx = np.empty(n_x * LANES)
+            k.rhs_lanes(np.ascontiguousarray(x.T.ravel()), np.zeros(3 * LANES),
+                        np.zeros(opts.n_q * LANES), pl, dx, np.zeros(k.W_ROWS * LANES))
+            for j in range(LANES):
+                one = np.empty(n_x)
+                k.rhs_one(np.ascontiguousarray(x[j]), np.zeros(3), np.zeros(opts.n_q), px, one)
+                np.testing.assert_array_equal(dx.reshape(n_x, LANES)[:, j], one,
+                                              err_msg=f"{name}, huge={huge}, lane {j}")
