@@ -10,6 +10,7 @@ the size of the terms.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import math
 import sys
@@ -233,8 +234,15 @@ def test_missing_numba_says_how_to_install(monkeypatch):
 
 # --------------------------------------------------------------------------- printed order
 def _plain(source, namespace):
-    """Run printed kernel functions as plain Python (the decorator a no-op)."""
+    """Run printed kernel functions as plain Python (the decorator a no-op; a function lowered
+    by ballbot.fastsim.irprint runs as the printed Python function it is lowered from)."""
     ns = dict(namespace, njit=lambda **kw: (lambda f: f))
+
+    def straight_line(text, arrays):
+        exec(text, ns)
+        return ns[ast.parse(text).body[0].name]
+
+    ns["straight_line"] = straight_line
     exec("from math import cos, sin, sqrt, tan, tanh\n" + source, ns)
     return ns
 

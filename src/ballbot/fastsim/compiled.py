@@ -86,7 +86,8 @@ INSTALL_HINT = ("the compiled fast path needs numba: pip install 'ballbot[fast]'
 _HERE = Path(__file__).parent
 _KERNEL_DIR = _HERE / "kernel"
 # What the printed text depends on besides the model and the law: part of the kernel key.
-_SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecmath.py")
+_SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecmath.py",
+            "irprint.py")
 # The law's functions allocate nothing (the law subset): no reference counting.
 _LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
@@ -406,7 +407,8 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
         "ballbot.fastsim.compiled from the model's generated module, the law's definition and "
         "the\ntemplate files in ballbot/fastsim/kernel; do not edit. Delete the file to "
         'regenerate it.\n"""\n\n'
-        + _import_lines([*ast.parse("from math import cos, sin, sqrt, tan, tanh").body,
+        + _import_lines([*ast.parse("from math import cos, sin, sqrt, tan, tanh\n"
+                                    "from ballbot.fastsim.irprint import straight_line").body,
                          *(ast.parse(FAST_IMPORT).body if math_mode == "fast" else []),
                          *imports]) + "\n"
         + f"KEY = {key!r}\n"

@@ -145,6 +145,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     The statements are printed critical path first (:func:`ballbot.fastsim.schedule.schedule`,
     the calls lifted into their own statements): the same arithmetic, bitwise the same values.
     """
+    from ballbot.fastsim.irprint import kernel_text
     from ballbot.fastsim.schedule import (
         RenameCalls,
         fuse_pairs,
@@ -157,7 +158,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     stmts = rename_calls(schedule(lift_calls(rhs.stmts)), calls)
     if "sin" in calls and "cos" in calls:  # of one angle: one reduction, both kernels
         stmts = fuse_pairs(stmts, calls["sin"], calls["cos"], "sincos_fast")
-    lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
+    lines = ["def rhs_one(x, T, Q, p, dx):",
              '    """State derivative of one rollout (the generated rhs, scheduled)."""']
     needed = set().union(*(_names(s.value) for s in stmts),
                          *(_names(e) for e in rhs.outputs))
@@ -166,7 +167,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     ren = RenameCalls(calls)
     lines += [f"    dx[{i}] = {ast.unparse(ren.visit(copy.deepcopy(e)))}"
               for i, e in enumerate(rhs.outputs)]
-    return "\n".join(lines) + "\n"
+    return kernel_text("\n".join(lines) + "\n", ("x", "T", "Q", "p", "dx"), _JIT_LINE)
 
 
 def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",

@@ -256,7 +256,9 @@ def rk4_step_source(stmts: Sequence[ast.Assign], outputs: Sequence[ast.expr],
         seq = rename_calls(seq, calls)
         if "sin" in calls and "cos" in calls:
             seq = fuse_pairs(seq, calls["sin"], calls["cos"], calls["sin"].replace("sin", "sincos"))
-    lines = [jit_line, "def rk4_step_one(x, T, Q, p, h, hh, h6, xn):",
+    from ballbot.fastsim.irprint import kernel_text
+
+    lines = ["def rk4_step_one(x, T, Q, p, h, hh, h6, xn):",
              '    """One RK4 step of one rollout, T and Q constant (the 4 stages scheduled)."""']
     needed: Iterable[str] = set().union(*(_names(s.value) for s in seq))
     for name, (arr, i) in unpack.items():
@@ -264,4 +266,4 @@ def rk4_step_source(stmts: Sequence[ast.Assign], outputs: Sequence[ast.expr],
             lines.append(f"    {name} = {arr}[{i}]")
     lines += ["    " + ast.unparse(s) for s in seq]
     lines += [f"    xn[{i}] = xn_{i}" for i in range(n_x)]
-    return "\n".join(lines) + "\n"
+    return kernel_text("\n".join(lines) + "\n", ("x", "T", "Q", "p", "xn"), jit_line)
