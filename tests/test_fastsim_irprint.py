@@ -39,6 +39,16 @@ def _both(printed, name):
     return ns[name], plain[name]
 
 
+def _agree(ir_fn, py_fn, argsets, n_out):
+    """Both functions write bitwise the same n_out floats for each argument tuple (the output
+    array appended)."""
+    for args in argsets:
+        a, b = np.full(n_out, np.nan), np.full(n_out, np.nan)
+        ir_fn(*args, a)
+        py_fn(*args, b)
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
 def _inputs(rng, options, n_px):
     x = rng.normal(size=options.n_x) * 0.6
     x[options.n_q:] *= rng.choice([0.01, 0.3, 3.0])  # friction smoothing saturated or not
@@ -55,12 +65,7 @@ def test_rhs_one_ir_is_bitwise_the_njit_function(options):
     ir_fn, py_fn = _both(printed, "rhs_one")
     rng = np.random.default_rng(11)
     n_px = rhs.n_p + len(rhs.hoisted)
-    a, b = np.empty(options.n_x), np.empty(options.n_x)
-    for _ in range(300):
-        x, T, Q, p = _inputs(rng, options, n_px)
-        ir_fn(x, T, Q, p, a)
-        py_fn(x, T, Q, p, b)
-        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+    _agree(ir_fn, py_fn, (_inputs(rng, options, n_px) for _ in range(300)), options.n_x)
 
 
 @pytest.mark.slow  # numba compiles the 2600-statement Python step (~5 s) for the comparison
@@ -72,13 +77,13 @@ def test_rk4_step_one_ir_is_bitwise_the_njit_function(options):
     ir_fn, py_fn = _both(printed, "rk4_step_one")
     rng = np.random.default_rng(12)
     n_px = rhs.n_p + len(rhs.hoisted)
-    a, b = np.empty(options.n_x), np.empty(options.n_x)
-    for _ in range(300):
-        x, T, Q, p = _inputs(rng, options, n_px)
-        h = rng.uniform(1e-4, 2e-2)
-        ir_fn(x, T, Q, p, h, 0.5 * h, h / 6.0, a)
-        py_fn(x, T, Q, p, h, 0.5 * h, h / 6.0, b)
-        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+    def args():
+        for _ in range(300):
+            h = rng.uniform(1e-4, 2e-2)
+            yield (*_inputs(rng, options, n_px), h, 0.5 * h, h / 6.0)
+
+    _agree(ir_fn, py_fn, args(), options.n_x)
 
 
 def test_the_fast_math_mode_keeps_the_python_printer():
@@ -107,9 +112,5 @@ def test_int_constants_and_unary_signs_are_numba_s():
         "def g(x, y):\n    a = x[0]\n    b = -a\n    y[0] = 2 * b - 3 / a + (-1) * a\n"
         "    y[1] = +b\n    c = x[1]\n    y[2] = -c\n",
         ("x", "y"), ms.JIT_LINE), "g")
-    for v in (0.0, -0.0, 1.5, -7.25, np.inf, 1e-310):
-        x = np.array([v, v])
-        a, b = np.empty(3), np.empty(3)
-        ir_fn(x, a)
-        py_fn(x, b)
-        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+    _agree(ir_fn, py_fn, ((np.array([v, v]),) for v in (0.0, -0.0, 1.5, -7.25, np.inf, 1e-310)),
+           3)
