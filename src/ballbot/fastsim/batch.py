@@ -50,7 +50,15 @@ from ballbot.fastsim.compiled import (
     require_numba,
     rk4_substeps_for,
 )
-from ballbot.fastsim.layouts import Disturbances, Grid, Outcome, Record, Rk45, Runs
+from ballbot.fastsim.layouts import (
+    Disturbances,
+    Grid,
+    Outcome,
+    Record,
+    Rk45,
+    Runs,
+    block_work,
+)
 from ballbot.fastsim.linear_controller import LinearController, to_linear_controller
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
 from ballbot.fastsim.rawpath import prepare_raw
@@ -740,8 +748,11 @@ def simulate_batch(
         def run_task(b: int) -> None:
             # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
             scratch = np.empty(n_scratch) if tl[b] > 1 else None
+            work = block_work(LANES if tl[b] > 1 else 1, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q,
+                              0 if dist is None else dist.start.shape[1])
             kernel.run_block_rk4(runs_arr[b], int(row0[b]), int(i0[b]), int(i1[b]), scratch,
-                                 grid, plant_runs, dist, law_rec, out, rec, tables, raw_tab)
+                                 work, grid, plant_runs, dist, law_rec, out, rec, tables,
+                                 raw_tab)
     else:
         order = np.arange(runs_arr.shape[0])
         tol = Rk45(float(rtol), float(atol), max_step_v)

@@ -98,6 +98,46 @@ Rk45Work = namedtuple("Rk45Work", ["ks", "ynew", "tmp", "rk", "scratch"])
 derivative at the step's start), the new state, scratch, the step for the dense output ``rk``
 (``2 + 8 n``) and the crossing search's ``scratch`` (6, n)."""
 
+BlockWork = namedtuple("BlockWork", [
+    "x", "xn", "xt", "ks", "p", "T", "Q", "xs", "u_ctl", "u_app", "alive", "status", "t_end",
+    "cmin", "tbound", "pxl", "umax", "nsteps", "nrows", "last_t", "act", "lane_dist", "x1",
+    "q1", "t1", "scratch", "jac", "aug"])
+"""The RK4 block's work arrays (``run_block_rk4``), made by :func:`block_work` on the Python
+side: allocated in compiled code, NumPy's allocation overloads took about 1.2 s of the first
+compile. Lane-minor block vectors (``L`` lanes): the state now, after the step and at a stage
+``x``, ``xn``, ``xt`` (n_x L), the stages ``ks`` (4, n_x L), the prepared parameters ``p``
+(N_PX L), the torques ``T`` (3 L) and disturbance forces ``Q`` (N_Q L); per lane: its own state
+``xs`` (L, n_x), the commands ``u_ctl`` and ``u_app`` (L, n_u), ``alive`` (bool), ``status``,
+``t_end``, the least cosine ``cmin`` and tilt bound ``tbound``, the prepared parameters ``pxl``
+(L, N_PX), the largest torque ``umax``, the steps ``nsteps`` and rows ``nrows`` (int64), the
+last recorded time ``last_t``, the active disturbances ``act`` (L, max(D, 1)) and
+``lane_dist`` (bool), whether it integrates wheel angles ``aug`` (bool); one rollout's
+scratch ``x1`` (n_x), ``q1`` (N_Q), ``t1`` (3), the crossing search's ``scratch`` (6, n_x) and
+the block's drive Jacobians ``jac`` (3 N_Q L). All zeros at the start."""
+
+
+def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int) -> Any:
+    """A :data:`BlockWork` of zeros for ``lanes`` lanes (``n_dist``: disturbances per run)."""
+    import numpy as np
+
+    L = lanes
+
+    def f(*shape: int) -> Any:
+        return np.zeros(shape)
+
+    def b(*shape: int) -> Any:
+        return np.zeros(shape, dtype=np.bool_)
+
+    def i(*shape: int) -> Any:
+        return np.zeros(shape, dtype=np.int64)
+
+    return BlockWork(
+        x=f(n_x * L), xn=f(n_x * L), xt=f(n_x * L), ks=f(4, n_x * L), p=f(n_px * L),
+        T=f(3 * L), Q=f(n_q * L), xs=f(L, n_x), u_ctl=f(L, n_u), u_app=f(L, n_u), alive=b(L),
+        status=i(L), t_end=f(L), cmin=f(L), tbound=f(L), pxl=f(L, n_px), umax=f(L),
+        nsteps=i(L), nrows=i(L), last_t=f(L), act=b(L, max(n_dist, 1)), lane_dist=b(L),
+        x1=f(n_x), q1=f(n_q), t1=f(3), scratch=f(6, n_x), jac=f(3 * n_q * L), aug=b(L))
+
 
 _RECORDS: dict[tuple[str, tuple[str, ...]], type] = {}
 

@@ -89,45 +89,46 @@ def _block_imu(raw, rec, dist, L, j, r, row, k, t, xj, T, p1, lane_dist, act, x1
 
 
 @njit(**_JIT_ENTRY)
-def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out, rec, hw,
-                  raw):
+def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law, out, rec,
+                  hw, raw):
     """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
 
     ``lane_scratch``: None for a lone rollout (L = 1, run ``runs[0]``), else the
-    ``W_ROWS * LANES`` scratch of ``rhs_lanes`` for a block of L = LANES lanes.
+    ``W_ROWS * LANES`` scratch of ``rhs_lanes`` for a block of L = LANES lanes; ``work``: the
+    block's work arrays for L lanes, zeros (a BlockWork, ``layouts.block_work``).
     """
     L = 1 if lane_scratch is None else LANES
     n_x = N_X
     n_u = plant.wheels.shape[2]
-    n_dmax = 1 if dist is None else dist.start.shape[1]
-    x = np.zeros(n_x * L)
-    xn = np.empty(n_x * L)
-    xt = np.empty(n_x * L)
-    ks = np.empty((4, n_x * L))   # the RK4 stages
-    p = np.empty(N_PX * L)
-    T = np.zeros(3 * L)
-    Q = np.zeros(N_Q * L)
-    xs = np.empty((L, n_x))       # each lane's own state (kept when the lane stops)
-    u_ctl = np.zeros((L, n_u))
-    u_app = np.zeros((L, n_u))
-    alive = np.zeros(L, dtype=np.bool_)
-    status = np.zeros(L, dtype=np.int64)
-    t_end = np.zeros(L)
-    cmin = np.zeros(L)
-    tbound = np.zeros(L)
-    pxl = np.empty((L, N_PX))
-    umax = np.zeros(L)
-    nsteps = np.zeros(L, dtype=np.int64)
-    nrows = np.zeros(L, dtype=np.int64)
-    last_t = np.zeros(L)
-    act = np.zeros((L, max(n_dmax, 1)), dtype=np.bool_)
-    lane_dist = np.zeros(L, dtype=np.bool_)
-    x1 = np.empty(n_x)
-    q1 = np.empty(N_Q)
-    t1 = np.empty(3)
-    scratch = np.empty((6, n_x))
-    jac = np.empty(3 * N_Q * L)   # the block's drive Jacobians (_wheel_block)
-    aug = np.zeros(L, dtype=np.bool_)
+    # the work arrays come from the caller (layouts.block_work): no allocation compiled here
+    x = work.x
+    xn = work.xn
+    xt = work.xt
+    ks = work.ks
+    p = work.p
+    T = work.T
+    Q = work.Q
+    xs = work.xs
+    u_ctl = work.u_ctl
+    u_app = work.u_app
+    alive = work.alive
+    status = work.status
+    t_end = work.t_end
+    cmin = work.cmin
+    tbound = work.tbound
+    pxl = work.pxl
+    umax = work.umax
+    nsteps = work.nsteps
+    nrows = work.nrows
+    last_t = work.last_t
+    act = work.act
+    lane_dist = work.lane_dist
+    x1 = work.x1
+    q1 = work.q1
+    t1 = work.t1
+    scratch = work.scratch
+    jac = work.jac
+    aug = work.aug
     if hw is not None:
         mem = _hw_alloc(L, n_u, runs, hw)
     if raw is not None:
