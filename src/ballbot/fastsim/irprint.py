@@ -235,7 +235,11 @@ def kernel_text(source: str, arrays: tuple[str, ...], jit_line: str) -> str:
     args = ", ".join(a.arg for a in fn.args.args)
     doc = ast.get_docstring(fn) or ""
     const = f"_{fn.name.upper()}_SOURCE"
-    return (f"{const} = {source!r}\n"
+    # readable in the kernel file: the function line by line, unless that could end the string
+    quote = "'" * 3
+    text = (quote + source + quote if quote not in source and "\\" not in source
+            else repr(source))
+    return (f"{const} = {text}\n"
             f"_{fn.name}_ir = straight_line({const}, {tuple(arrays)!r})\n\n\n"
             f"{jit_line}\ndef {fn.name}({args}):\n"
             f"    {doc!r}  # lowered by ballbot.fastsim.irprint from {const}\n"
