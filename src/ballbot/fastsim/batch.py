@@ -58,6 +58,7 @@ from ballbot.fastsim.layouts import (
     Rk45,
     Runs,
     block_work,
+    rk45_arrays,
 )
 from ballbot.fastsim.linear_controller import LinearController, to_linear_controller
 from ballbot.fastsim.lotfiani import LotfianiForm, is_lotfiani, to_lotfiani_form
@@ -758,8 +759,14 @@ def simulate_batch(
         tol = Rk45(float(rtol), float(atol), max_step_v)
 
         def run_task(b: int) -> None:
-            kernel.run_one_rk45(int(runs_arr[b, 0]), int(row0[b]), int(i0[b]), int(i1[b]), tol,
-                                grid, plant_runs, dist, law_rec, out, rec, tables, raw_tab)
+            r = int(runs_arr[b, 0])
+            n_u = wt.shape[2]
+            aug = tables is not None and tables.flags[r, kernel.H_AUG] != 0  # wheel angles
+            arrays = rk45_arrays(n_x + n_u if aug else n_x, n_u,
+                                 kernel.N_PX + (3 * n_u if aug else 0), kernel.N_Q,
+                                 0 if dist is None else dist.start.shape[1])
+            kernel.run_one_rk45(r, int(row0[b]), int(i0[b]), int(i1[b]), tol, arrays, grid,
+                                plant_runs, dist, law_rec, out, rec, tables, raw_tab)
 
     t0 = time.perf_counter()
     run_tasks(run_task, [int(b) for b in order], parallel=parallel, threads=threads)

@@ -138,6 +138,26 @@ def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int)
         nsteps=i(L), nrows=i(L), last_t=f(L), act=b(L, max(n_dist, 1)), lane_dist=b(L),
         x1=f(n_x), q1=f(n_q), t1=f(3), scratch=f(6, n_x), jac=f(3 * n_q * L), aug=b(L))
 
+Rk45Arrays = namedtuple("Rk45Arrays", ["y2", "uc2", "T1", "qbuf", "act", "px", "cm", "ks",
+                                       "ynew", "tmp", "rk", "scratch"])
+"""The RK45 rollout's work arrays (``run_one_rk45``), made by :func:`rk45_arrays` on the Python
+side (as :data:`BlockWork`): the state ``y2`` (1, n_z) (n_z = n_x, plus n_u wheel angles with
+them), the commands ``uc2`` (2, n_u), the torques ``T1`` (3), the disturbance forces ``qbuf``
+(N_Q), the active disturbances ``act`` (max(D, 1), bool), the prepared parameters ``px``
+(N_PX, plus 3 n_u with wheel angles), the least cosine ``cm`` (1) and the arrays of an
+:data:`Rk45Work`. All zeros at the start."""
+
+
+def rk45_arrays(n_z: int, n_u: int, n_px: int, n_q: int, n_dist: int) -> Any:
+    """A :data:`Rk45Arrays` of zeros (``n_px``: the prepared parameters' entries)."""
+    import numpy as np
+
+    return Rk45Arrays(
+        y2=np.zeros((1, n_z)), uc2=np.zeros((2, n_u)), T1=np.zeros(3), qbuf=np.zeros(n_q),
+        act=np.zeros(max(n_dist, 1), dtype=np.bool_), px=np.zeros(n_px), cm=np.zeros(1),
+        ks=np.zeros((8, n_z)), ynew=np.zeros(n_z), tmp=np.zeros(n_z), rk=np.zeros(2 + 8 * n_z),
+        scratch=np.zeros((6, n_z)))
+
 
 _RECORDS: dict[tuple[str, tuple[str, ...]], type] = {}
 

@@ -419,9 +419,9 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
 
 # --------------------------------------------------------------------------- RK45 (per run)
 @njit(**_JIT_ENTRY)
-def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw):
+def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, hw, raw):
     """One rollout (run r, law row ``row``) with the error-controlled Dormand-Prince integrator
-    (``tol``: an Rk45).
+    (``tol``: an Rk45; ``arrays``: its work arrays, zeros, an Rk45Arrays for this run).
 
     With wheel angles (``hw``) they are the last entries of the integrated state y, as in the
     reference's augmented ODE.
@@ -432,21 +432,21 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw)
     if hw is not None:
         aug = hw.flags[r, H_AUG] != 0
         mem = _hw_alloc(1, n_u, np.full(1, r), hw)
-    n_z = n_x + n_u if aug else n_x
-    y2 = np.zeros((1, n_z))
+    # the work arrays come from the caller (layouts.rk45_arrays): no allocation compiled here;
+    # their length is the integrated state's, n_x plus the n_u wheel angles with them (aug)
+    y2 = arrays.y2
     for i in range(n_x):
         y2[0, i] = plant.x0[r, i]
     y = y2[0]
     zw = y[n_x:]
-    uc2 = np.zeros((2, n_u))
+    uc2 = arrays.uc2
     u_ctl = uc2[0]
     u_app = uc2[1]
-    T1 = np.zeros(3)
-    qbuf = np.zeros(N_Q)
-    work = Rk45Work(np.empty((8, n_z)), np.empty(n_z), np.empty(n_z), np.empty(2 + 8 * n_z),
-                    np.empty((6, n_z)))
-    act = np.zeros(1 if dist is None else max(dist.start.shape[1], 1), dtype=np.bool_)
-    px = np.empty(N_PX + (3 * n_u if aug else 0))
+    T1 = arrays.T1
+    qbuf = arrays.qbuf
+    work = Rk45Work(arrays.ks, arrays.ynew, arrays.tmp, arrays.rk, arrays.scratch)
+    act = arrays.act
+    px = arrays.px
     prepare_parameters(plant.params[r], px)
     if aug:
         for a in range(3):
@@ -455,7 +455,8 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw)
     status = OK
     t_end = grid.it1[i1 - 1]
     cmin = _cos_product(y[I_PHI], y[I_THETA])
-    cm = np.array([cmin])
+    cm = arrays.cm
+    cm[0] = cmin
     umax = 0.0
     nsteps = 0
     nrows = 0
