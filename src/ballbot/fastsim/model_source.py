@@ -11,6 +11,9 @@ from the model's generated module (:func:`ballbot.models.threed.numeric_module`)
   evaluations and the combinations) as one scheduled straight line, so that the mass matrix and
   factorisation of a stage overlap the stage before; the RK4 loop of a lone rollout without
   active disturbances, wheel angles or sensors uses it (bitwise the four ``rhs_one`` calls);
+  in exact mode both are printed for :mod:`ballbot.fastsim.irprint`, which lowers them to
+  LLVM IR by numba's own lowering of each operation (bitwise the njit-compiled Python, and
+  numba types one call instead of the statements);
 * ``rhs_lanes(x, T, Q, p, dx, W)``: the same statements for ``LANES`` rollouts at once,
   lane-minor (``x[i * LANES + j]``), split into loops so that the arithmetic vectorises across
   rollouts (AVX) while ``sin``, ``cos`` and ``tanh`` are evaluated per rollout by the same libm
