@@ -294,7 +294,7 @@ def test_scheduled_code_computes_bitwise_the_generated_code(rough_pham):
         assert np.array_equal(dx, k1)
 
 
-@pytest.mark.parametrize("changed", ["schedule.py", "kernel/loops.py", "layouts.py"])
+@pytest.mark.parametrize("changed", ["schedule.py", "kernel/loops.py", "layouts.py", "irprint.py"])
 def test_kernel_key_covers_the_generator_and_the_templates(tmp_path, monkeypatch, changed):
     """A changed scheduler, template part or layout gives a new kernel key (no stale kernel)."""
     import shutil
