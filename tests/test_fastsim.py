@@ -10,6 +10,7 @@ the size of the terms.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import math
 import sys
@@ -233,8 +234,15 @@ def test_missing_numba_says_how_to_install(monkeypatch):
 
 # --------------------------------------------------------------------------- printed order
 def _plain(source, namespace):
-    """Run printed kernel functions as plain Python (the decorator a no-op)."""
+    """Run printed kernel functions as plain Python (the decorator a no-op; a function lowered
+    by ballbot.fastsim.irprint runs as the printed Python function it is lowered from)."""
     ns = dict(namespace, njit=lambda **kw: (lambda f: f))
+
+    def straight_line(text, arrays):
+        exec(text, ns)
+        return ns[ast.parse(text).body[0].name]
+
+    ns["straight_line"] = straight_line
     exec("from math import cos, sin, sqrt, tan, tanh\n" + source, ns)
     return ns
 
@@ -286,7 +294,7 @@ def test_scheduled_code_computes_bitwise_the_generated_code(rough_pham):
         assert np.array_equal(dx, k1)
 
 
-@pytest.mark.parametrize("changed", ["schedule.py", "kernel/loops.py", "layouts.py"])
+@pytest.mark.parametrize("changed", ["schedule.py", "kernel/loops.py", "layouts.py", "irprint.py"])
 def test_kernel_key_covers_the_generator_and_the_templates(tmp_path, monkeypatch, changed):
     """A changed scheduler, template part or layout gives a new kernel key (no stale kernel)."""
     import shutil

@@ -11,6 +11,9 @@ from the model's generated module (:func:`ballbot.models.threed.numeric_module`)
   evaluations and the combinations) as one scheduled straight line, so that the mass matrix and
   factorisation of a stage overlap the stage before; the RK4 loop of a lone rollout without
   active disturbances, wheel angles or sensors uses it (bitwise the four ``rhs_one`` calls);
+  in exact mode both are printed for :mod:`ballbot.fastsim.irprint`, which lowers them to
+  LLVM IR by numba's own lowering of each operation (bitwise the njit-compiled Python, and
+  numba types one call instead of the statements);
 * ``rhs_lanes(x, T, Q, p, dx, W)``: the same statements for ``LANES`` rollouts at once,
   lane-minor (``x[i * LANES + j]``), split into loops so that the arithmetic vectorises across
   rollouts (AVX) while ``sin``, ``cos`` and ``tanh`` are evaluated per rollout by the same libm
@@ -147,6 +150,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     The statements are printed critical path first (:func:`ballbot.fastsim.schedule.schedule`,
     the calls lifted into their own statements): the same arithmetic, bitwise the same values.
     """
+    from ballbot.fastsim.irprint import kernel_text
     from ballbot.fastsim.schedule import (
         RenameCalls,
         fuse_pairs,
@@ -159,7 +163,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     stmts = rename_calls(schedule(lift_calls(rhs.stmts)), calls)
     if "sin" in calls and "cos" in calls:  # of one angle: one reduction, both kernels
         stmts = fuse_pairs(stmts, calls["sin"], calls["cos"], "sincos_fast")
-    lines = [_JIT_LINE, "def rhs_one(x, T, Q, p, dx):",
+    lines = ["def rhs_one(x, T, Q, p, dx):",
              '    """State derivative of one rollout (the generated rhs, scheduled)."""']
     needed = set().union(*(_names(s.value) for s in stmts),
                          *(_names(e) for e in rhs.outputs))
@@ -168,7 +172,7 @@ def rhs_one_source(rhs: _Rhs, math_mode: str = "exact") -> str:
     ren = RenameCalls(calls)
     lines += [f"    dx[{i}] = {ast.unparse(ren.visit(copy.deepcopy(e)))}"
               for i, e in enumerate(rhs.outputs)]
-    return "\n".join(lines) + "\n"
+    return kernel_text("\n".join(lines) + "\n", ("x", "T", "Q", "p", "dx"), _JIT_LINE)
 
 
 def rhs_lanes_source(rhs: _Rhs, lanes: int, math_mode: str = "exact",

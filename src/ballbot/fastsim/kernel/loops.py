@@ -89,45 +89,46 @@ def _block_imu(raw, rec, dist, L, j, r, row, k, t, xj, T, p1, lane_dist, act, x1
 
 
 @njit(**_JIT_ENTRY)
-def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out, rec, hw,
-                  raw):
+def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law, out, rec,
+                  hw, raw):
     """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
 
     ``lane_scratch``: None for a lone rollout (L = 1, run ``runs[0]``), else the
-    ``W_ROWS * LANES`` scratch of ``rhs_lanes`` for a block of L = LANES lanes.
+    ``W_ROWS * LANES`` scratch of ``rhs_lanes`` for a block of L = LANES lanes; ``work``: the
+    block's work arrays for L lanes, zeros (a BlockWork, ``layouts.block_work``).
     """
     L = 1 if lane_scratch is None else LANES
     n_x = N_X
     n_u = plant.wheels.shape[2]
-    n_dmax = 1 if dist is None else dist.start.shape[1]
-    x = np.zeros(n_x * L)
-    xn = np.empty(n_x * L)
-    xt = np.empty(n_x * L)
-    ks = np.empty((4, n_x * L))   # the RK4 stages
-    p = np.empty(N_PX * L)
-    T = np.zeros(3 * L)
-    Q = np.zeros(N_Q * L)
-    xs = np.empty((L, n_x))       # each lane's own state (kept when the lane stops)
-    u_ctl = np.zeros((L, n_u))
-    u_app = np.zeros((L, n_u))
-    alive = np.zeros(L, dtype=np.bool_)
-    status = np.zeros(L, dtype=np.int64)
-    t_end = np.zeros(L)
-    cmin = np.zeros(L)
-    tbound = np.zeros(L)
-    pxl = np.empty((L, N_PX))
-    umax = np.zeros(L)
-    nsteps = np.zeros(L, dtype=np.int64)
-    nrows = np.zeros(L, dtype=np.int64)
-    last_t = np.zeros(L)
-    act = np.zeros((L, max(n_dmax, 1)), dtype=np.bool_)
-    lane_dist = np.zeros(L, dtype=np.bool_)
-    x1 = np.empty(n_x)
-    q1 = np.empty(N_Q)
-    t1 = np.empty(3)
-    scratch = np.empty((6, n_x))
-    jac = np.empty(3 * N_Q * L)   # the block's drive Jacobians (_wheel_block)
-    aug = np.zeros(L, dtype=np.bool_)
+    # the work arrays come from the caller (layouts.block_work): no allocation compiled here
+    x = work.x
+    xn = work.xn
+    xt = work.xt
+    ks = work.ks
+    p = work.p
+    T = work.T
+    Q = work.Q
+    xs = work.xs
+    u_ctl = work.u_ctl
+    u_app = work.u_app
+    alive = work.alive
+    status = work.status
+    t_end = work.t_end
+    cmin = work.cmin
+    tbound = work.tbound
+    pxl = work.pxl
+    umax = work.umax
+    nsteps = work.nsteps
+    nrows = work.nrows
+    last_t = work.last_t
+    act = work.act
+    lane_dist = work.lane_dist
+    x1 = work.x1
+    q1 = work.q1
+    t1 = work.t1
+    scratch = work.scratch
+    jac = work.jac
+    aug = work.aug
     if hw is not None:
         mem = _hw_alloc(L, n_u, runs, hw)
     if raw is not None:
@@ -418,9 +419,9 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
 
 # --------------------------------------------------------------------------- RK45 (per run)
 @njit(**_JIT_ENTRY)
-def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw):
+def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, hw, raw):
     """One rollout (run r, law row ``row``) with the error-controlled Dormand-Prince integrator
-    (``tol``: an Rk45).
+    (``tol``: an Rk45; ``arrays``: its work arrays, zeros, an Rk45Arrays for this run).
 
     With wheel angles (``hw``) they are the last entries of the integrated state y, as in the
     reference's augmented ODE.
@@ -431,21 +432,21 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw)
     if hw is not None:
         aug = hw.flags[r, H_AUG] != 0
         mem = _hw_alloc(1, n_u, np.full(1, r), hw)
-    n_z = n_x + n_u if aug else n_x
-    y2 = np.zeros((1, n_z))
+    # the work arrays come from the caller (layouts.rk45_arrays): no allocation compiled here;
+    # their length is the integrated state's, n_x plus the n_u wheel angles with them (aug)
+    y2 = arrays.y2
     for i in range(n_x):
         y2[0, i] = plant.x0[r, i]
     y = y2[0]
     zw = y[n_x:]
-    uc2 = np.zeros((2, n_u))
+    uc2 = arrays.uc2
     u_ctl = uc2[0]
     u_app = uc2[1]
-    T1 = np.zeros(3)
-    qbuf = np.zeros(N_Q)
-    work = Rk45Work(np.empty((8, n_z)), np.empty(n_z), np.empty(n_z), np.empty(2 + 8 * n_z),
-                    np.empty((6, n_z)))
-    act = np.zeros(1 if dist is None else max(dist.start.shape[1], 1), dtype=np.bool_)
-    px = np.empty(N_PX + (3 * n_u if aug else 0))
+    T1 = arrays.T1
+    qbuf = arrays.qbuf
+    work = Rk45Work(arrays.ks, arrays.ynew, arrays.tmp, arrays.rk, arrays.scratch)
+    act = arrays.act
+    px = arrays.px
     prepare_parameters(plant.params[r], px)
     if aug:
         for a in range(3):
@@ -454,7 +455,8 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw)
     status = OK
     t_end = grid.it1[i1 - 1]
     cmin = _cos_product(y[I_PHI], y[I_THETA])
-    cm = np.array([cmin])
+    cm = arrays.cm
+    cm[0] = cmin
     umax = 0.0
     nsteps = 0
     nrows = 0
