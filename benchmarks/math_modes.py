@@ -142,7 +142,8 @@ def kernels(yaw: float, repeats: int) -> dict[str, Any]:
     t1, q1 = np.array([0.01, -0.02, 0.03]), np.zeros(opts.n_q)
     mods, data = {}, {}
     for mode in ("exact", "fast"):
-        head = "from math import cos, sin, sqrt, tan, tanh\nfrom numba import njit\n"
+        head = ("from math import cos, sin, sqrt, tan, tanh\nfrom numba import njit\n"
+                "from ballbot.fastsim.irprint import straight_line\n")  # exact mode's IR
         head += (ms.FAST_IMPORT + "\n") if mode == "fast" else ""
         src = ms.model_block(opts, n_l, ms.model_module_text(opts), mode)
         with open(os.path.join(folder, f"block_{mode}.py"), "w", encoding="utf-8") as fh:
