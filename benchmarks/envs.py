@@ -9,7 +9,8 @@ controller keeps the robot up, so the episodes run to their end):
 
 * the single env (``ballbot/Balance-v0``: one lane of the compiled stepper, Python ``step``);
 * the vector env (:class:`ballbot.envs.vector.BallbotVectorEnv`) at 16, 256 and 4096
-  environments, 2 threads;
+  environments, 2 threads, and at 4096 in the ``fast`` math mode (``math_mode="fast"``: the
+  plant's ``sin``, ``cos`` and ``tanh`` in vector code, docs/performance.md);
 * the common way: a Gymnasium ``MujocoEnv``-style environment on the project's MJCF
   (:func:`ballbot.crosscheck.mjcf`), MuJoCo stepping ``frame_skip = 15`` physics steps of
   1 ms per action from Python, one env (RK4, the MJCF's integrator, and MuJoCo's default
@@ -152,12 +153,14 @@ def env_throughput(sizes: tuple[int, ...] = (16, 256, 4096), threads: int = 2,
 
     single()
     record("single env", _rate(single, 1, seconds))
-    for n in sizes:
-        vec = BallbotVectorEnv("balance", n, threads=threads, residual=True)
+    runs = [(n, "exact") for n in sizes] + [(max(sizes), "fast")]
+    for n, mode in runs:
+        vec = BallbotVectorEnv("balance", n, threads=threads, residual=True, math_mode=mode)
         vec.reset(seed=0)
         acts = rng.uniform(-1.0, 1.0, (n, 3))
         vec.step(acts)
-        record(f"vector env N={n}, {threads} threads",
+        suffix = ", fast math" if mode == "fast" else ""
+        record(f"vector env N={n}, {threads} threads{suffix}",
                _rate(lambda v=vec, a=acts: v.step(a), n, seconds))
         vec.close()
     try:

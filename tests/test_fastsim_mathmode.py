@@ -197,8 +197,9 @@ def test_fast_mode_rollouts_stay_next_to_exact_and_blocks_equal_single_runs():
 
 @pytest.mark.slow  # compiles the fast-mode kernel with the sensor path (about a minute)
 def test_fast_mode_blocks_with_sensors_equal_single_runs():
-    """Fast mode with encoders and noise: the block's wheel speeds (drive_lanes, its own libm
-    sines in fast mode) and the lone runs' (drive_jacobian) agree bitwise."""
+    """Fast mode with encoders and noise: the block's wheel speeds (drive_lanes, on the sines and
+    cosines rhs_lanes left in its scratch) and the lone runs' (drive_jacobian, vecmath's scalar
+    functions) agree bitwise."""
     from ballbot.controllers.registry import make_controller
     from ballbot.models.threed import Ballbot3D
     from ballbot.robotfile import load_robot

@@ -25,7 +25,7 @@ from the model's generated module (:func:`ballbot.models.threed.numeric_module`)
 * ``drive_lanes(x, p, dx, W)``: ``drive_jacobian`` for ``LANES`` rollouts, printed by the
   printer of ``rhs_lanes`` (lane-minor, bitwise ``drive_jacobian`` per lane), so that a block's
   RK4 stages compute the wheel speeds of all lanes at once; called after ``rhs_lanes`` on the
-  same state and scratch, it reads the sines and cosines ``rhs_lanes`` left there (exact mode).
+  same state and scratch, it reads the sines and cosines ``rhs_lanes`` left there (either mode).
 
 Math modes (``math_mode``): ``"exact"`` prints libm's ``sin``, ``cos`` and ``tanh``, as the
 generated code calls them (the reference simulator's arithmetic); ``"fast"`` prints the
@@ -36,7 +36,9 @@ calls ``sincos_small`` where a block's angles are all below ``SMALL_MAX`` (no re
 libm), the ``tanh`` loop ``tanh_fast``; ``rhs_one`` and ``rk4_step_one`` call ``sincos_fast``
 (for the sine and cosine of one angle), ``sin_fast``, ``cos_fast`` and ``tanh_fast``, the same
 values, so a block and its single runs agree bitwise in either mode. Only the plant's equations
-change; the parameter-only statements, the Jacobians and the controller's law keep libm.
+change, with the wheel speeds (``drive_jacobian``, ``drive_lanes``: the encoders integrate them
+with the plant); the parameter-only statements, the disturbances' Jacobians and the
+controller's law keep libm.
 """
 
 from __future__ import annotations
@@ -370,14 +372,19 @@ def _function(module_source: str, name: str) -> ast.FunctionDef:
 
 
 def tuple_function_source(module_text: str, name: str, jit_line: str,
-                          rename: str | None = None) -> str:
+                          rename: str | None = None, calls: dict[str, str] | None = None) -> str:
     """numba source of a generated function that returns a tuple of expressions.
 
     The statements as generated; the returned entries wrapped in ``float()`` so that the tuple
     is homogeneous (the generated code writes constants such as ``-1``), which numba indexes at
-    run time. ``rename`` gives the function another name (the nominal model's ``nom_*``).
+    run time. ``rename`` gives the function another name (the nominal model's ``nom_*``);
+    ``calls`` prints each libm call by another name (:func:`call_names`).
     """
     fn = _function(module_text, name)
+    if calls:
+        from ballbot.fastsim.schedule import RenameCalls
+
+        fn = RenameCalls(calls).visit(fn)
     ret = fn.body[-1]
     if not (isinstance(ret, ast.Return) and isinstance(ret.value, ast.Tuple)):
         raise RuntimeError(f"generated {name} must end with 'return (...)'")
@@ -421,15 +428,15 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str],
     rhs = _Rhs(_function(text, "rhs"), n_p)
     trig_rows: dict[tuple[str, str], int] = {}
     lanes_src, rows = rhs_lanes_source(rhs, lanes, math_mode, trig_rows=trig_rows)
-    # libm in either mode, as drive_jacobian (a lone rollout's wheel speeds): bitwise the same.
-    # Called after rhs_lanes on the same stage state and W: in exact mode it reads the sines and
-    # cosines rhs_lanes left in W (libm's, the same values) and calls none itself. p[2] stays a
-    # parameter (not hoisted: the hoisted rows are rhs's).
+    # The wheel speeds (the drive's kinematics: the encoders integrate them with the plant) in
+    # the plant's math mode, drive_jacobian for a lone rollout and drive_lanes for a block:
+    # bitwise the same. drive_lanes is called after rhs_lanes on the same stage state and W, so
+    # it reads the sines and cosines rhs_lanes left in W (the same values in either mode) and
+    # calls none itself. p[2] stays a parameter (not hoisted: the hoisted rows are rhs's).
     drive = _Rhs(_function(text, "drive_jacobian"), n_p, hoist=False)
     n_shared = max(trig_rows.values(), default=-1) + 1
     drive_src, drive_rows = rhs_lanes_source(
-        drive, lanes, "exact", "drive_lanes(x, p, dx, W)",
-        shared=trig_rows if math_mode == "exact" else None, row0=n_shared)
+        drive, lanes, math_mode, "drive_lanes(x, p, dx, W)", shared=trig_rows, row0=n_shared)
     rows = max(rows, drive_rows)
     step_src = rk4_step_source(rhs.stmts, rhs.outputs, rhs.unpack, options.n_x, _JIT_LINE,
                                call_names(math_mode))
@@ -451,6 +458,7 @@ def model_block(options: ModelOptions, lanes: int, model: tuple[str, str],
         + step_src + "\n\n"
         + lanes_src + "\n\n"
         + _JIT_LINE + "\n" + ext + "\n\n\n"
-        + tuple_function_source(text, "drive_jacobian", _JIT_LINE) + "\n\n"
+        + tuple_function_source(text, "drive_jacobian", _JIT_LINE,
+                                calls=call_names(math_mode)) + "\n\n"
         + drive_src
     )
