@@ -52,8 +52,8 @@ Estimator (one call per controller sample t_k, period dt)
 
 from __future__ import annotations
 
+import functools
 import math
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -126,6 +126,8 @@ def ball_velocity(
 
     The inverse of :func:`relative_angular_velocity` for a ball that rolls without slip and does
     not spin about the vertical (the vertical component of ``R omega_rel + E rates`` is not used).
+    Evaluates the sensor law's own function (:func:`ballbot.estimators.laws.sensing.
+    ball_velocity`), which the law's velocity and odometry use.
 
     Parameters
     ----------
@@ -143,9 +145,13 @@ def ball_velocity(
     -------
     ndarray, shape (2,)
     """
-    rot, e = _world_maps(np.asarray(angles, dtype=float), kinematics)
-    omega_b = rot @ np.asarray(omega_rel, dtype=float) + e @ np.asarray(rates, dtype=float)
-    return ball_radius * np.array([omega_b[1], -omega_b[0]])
+    from ballbot.estimators.laws import sensing
+
+    w = [float(v) for v in np.asarray(omega_rel, dtype=float)]
+    a = [float(v) for v in np.asarray(angles, dtype=float)]
+    q = [float(v) for v in np.asarray(rates, dtype=float)]
+    return np.array(sensing.ball_velocity(int(kinematics == "planar"), *a, *w, *q,
+                                          float(ball_radius)))
 
 
 def wheel_speed_function(plant: Any) -> Callable[[np.ndarray], np.ndarray]:
@@ -175,18 +181,28 @@ def wheel_speed_function(plant: Any) -> Callable[[np.ndarray], np.ndarray]:
 _EXACT_COUNTS = 2**53
 
 
+def encoder_quantiser(counts_per_rev: int) -> tuple[int, float]:
+    """``(quantise, q)`` of an encoder for the laws: 1 and one count ``q = 2 pi / counts``
+    [rad], or 0 (and 1.0) for an ideal encoder (``counts_per_rev = 0``) and for a count beyond
+    2**53, whose step is below the resolution of a double at the angle (the division would
+    overflow or lose every digit of the reading)."""
+    if 0 < counts_per_rev <= _EXACT_COUNTS:
+        return 1, 2.0 * math.pi / counts_per_rev
+    return 0, 1.0
+
+
 def quantize_angle(angle: np.ndarray | float, counts_per_rev: int) -> np.ndarray:
     """Encoder reading: the angle truncated to whole counts, ``floor(angle / q) q`` [rad].
 
     ``q = 2 pi / counts_per_rev``; ``counts_per_rev = 0`` returns the angle unchanged, and so
-    does a count beyond 2**53, whose step is below the resolution of a double at the angle
-    (the division would overflow or lose every digit of the reading).
+    does a count beyond 2**53 (:func:`encoder_quantiser`). Evaluates the sensor law's own
+    function (:func:`ballbot.estimators.laws.sensing.encoder_reading`) entry by entry.
     """
+    from ballbot.estimators.laws.sensing import encoder_reading
+
     a = np.asarray(angle, dtype=float)
-    if counts_per_rev == 0 or counts_per_rev > _EXACT_COUNTS:
-        return a.copy()
-    q = 2.0 * math.pi / counts_per_rev
-    return np.floor(a / q) * q
+    quantise, q = encoder_quantiser(counts_per_rev)
+    return np.array([encoder_reading(float(v), quantise, q) for v in a.ravel()]).reshape(a.shape)
 
 
 # --------------------------------------------------------------------------- model
@@ -288,13 +304,109 @@ class SensorModel:
         return SensorSuite(self, plant, dt, rng)
 
 
-@dataclass
-class _Previous:
-    """What the estimator keeps from the last sample."""
+# --------------------------------------------------------------------------- the sensor law
+N_DRAWS = 6
+"""Standard normal numbers a sample may draw: the IMU angles' three, then the rates' three."""
 
-    encoder: np.ndarray
-    angles: np.ndarray
-    position: np.ndarray
+
+@functools.lru_cache(maxsize=32)
+def sensing_definition(n_wheels: int, ring_rows: int = 1) -> Any:
+    """The sensor model's law for ``n_wheels`` encoders and a delay ring of ``ring_rows`` (the
+    longest measurement delay + 1) (:mod:`ballbot.estimators.laws.sensing`).
+
+    The one definition of the sensor model: :class:`SensorSuite` runs its Python target, the
+    compiled loop prints it (``ballbot.targets.numba_source``; the printed text is the same for
+    every size).
+    """
+    from ballbot.estimators.laws import kinematics as _kinematics
+    from ballbot.estimators.laws import sensing as _sensing
+    from ballbot.law.definition import LawDefinition, ports_from
+    from ballbot.law.layout import Field, Layout
+
+    n = int(n_wheels)
+    params = Layout("SensorParams", "params", [
+        Field("angle_bias", (3,), "rad", "constant bias of the IMU angles"),
+        Field("rate_bias", (3,), "rad/s", "constant bias of the IMU rates"),
+        Field("angle_sigma", (), "rad", "white noise of each IMU angle (0: none)"),
+        Field("rate_sigma", (), "rad/s", "white noise of each IMU rate (0: none)"),
+        Field("quantise", (), "1", "1: encoders read whole counts", dtype="int"),
+        Field("count", (), "rad", "one encoder count"),
+        Field("exact", (), "1", "1: the true wheel speeds, 0: the backward difference",
+              dtype="int"),
+        Field("planar", (), "1", "1: the planar kinematics (R = E = I)", dtype="int"),
+        Field("J", (3, n), "1", "pinv(W): wheel speeds -> ball rate relative to the body"),
+        Field("dt", (), "s", "sample period"),
+        Field("ball_radius", (), "m", "r"),
+        Field("position0", (2,), "m", "where the odometry starts"),
+        Field("delay", (), "1", "measurement delay [samples]", dtype="int"),
+    ])
+    state = Layout("SensorState", "state", [
+        Field("samples", (1,), "1", "samples taken", dtype="int"),
+        Field("encoder", (n,), "rad", "the last encoder readings"),
+        Field("angles", (3,), "rad", "the last IMU angles"),
+        Field("position", (2,), "m", "the odometry's ball position"),
+        Field("ring", (int(ring_rows), N_X), "state units", "the last measurements"),
+    ])
+    signals = Layout("SensorSignals", "signals", [
+        Field("measurement", (N_X,), "state units", "this sample's measurement (before the "
+              "delay)"),
+        Field("encoder", (n,), "rad", "encoder readings"),
+        Field("speeds", (n,), "rad/s", "wheel-speed estimates"),
+    ])
+    names = ([s.name for s in STATE] + [f"wheel_angle_{i + 1}" for i in range(n)]
+             + [f"wheel_speed_{i + 1}" for i in range(n)])
+    units = [s.unit for s in STATE] + ["rad"] * n + ["rad/s"] * n
+    return LawDefinition(
+        name="sensors", modules=(_sensing, _kinematics), params=params, state=state,
+        work=Layout("SensorWork", "work", []), signals=signals,
+        measurement=ports_from(names, units),
+        reference=ports_from([f"n_{i + 1}" for i in range(N_DRAWS)], ["1"] * N_DRAWS),
+        command=ports_from(list(measurement_signal_names()), [s.unit for s in STATE]),
+        dt=1.0, doc="the sensor model (filtered IMU, encoders, odometry, measurement delay)")
+
+
+def sensing_params(model: SensorModel, J: np.ndarray, ball_radius: float, dt: float,
+                   kinematics: str, position0: Any, ring_rows: int | None = None) -> Any:
+    """The parameter record of :func:`sensing_definition` for a model.
+
+    Parameters
+    ----------
+    model : SensorModel
+    J : ndarray, shape (3, n)
+        ``pinv(W)`` of the drive.
+    ball_radius, dt : float
+        [m], the sample period [s].
+    kinematics : {"3d", "planar"}
+        Resolved (not ``"auto"``).
+    position0 : array_like, shape (2,)
+        The odometry's start [m].
+    ring_rows : int, optional
+        Rows of the delay ring the record is for (default ``delay_steps + 1``).
+    """
+    J = np.asarray(J, dtype=float)
+    rows = model.delay_steps + 1 if ring_rows is None else int(ring_rows)
+    quantise, count = encoder_quantiser(model.encoder_counts_per_rev)
+    return sensing_definition(J.shape[1], rows).params.make(
+        angle_bias=model.imu_angle_bias, rate_bias=model.imu_rate_bias,
+        angle_sigma=model.imu_angle_noise, rate_sigma=model.imu_rate_noise,
+        quantise=quantise, count=count, exact=int(model.wheel_speed == "exact"),
+        planar=int(kinematics == "planar"), J=J, dt=float(dt), ball_radius=float(ball_radius),
+        position0=np.asarray(position0, dtype=float)[:2], delay=model.delay_steps)
+
+
+def noise_draws(model: SensorModel, rng: np.random.Generator) -> np.ndarray:
+    """The standard normal draws of one sample (the law's reference), from ``rng``.
+
+    ``rng.standard_normal(3)`` for the angles, then for the rates, each only where its noise
+    is positive (the others are zero): the numbers of ``rng.normal(0, sigma, 3)`` before
+    scaling, so ``S`` samples use those of one ``rng.standard_normal((S, k))``, row by row.
+    """
+    z = np.zeros(N_DRAWS)
+    if model.imu_angle_noise > 0.0:
+        z[:3] = rng.standard_normal(3)
+    if model.imu_rate_noise > 0.0:
+        z[3:] = rng.standard_normal(3)
+    return z
 
 
 @dataclass
@@ -319,6 +431,8 @@ class Reading:
 
 class SensorSuite:
     """IMU, encoders and odometry for one run (built by :meth:`SensorModel.build`).
+
+    Each sample is a step of the sensor law (:func:`sensing_definition`, Python target).
 
     Parameters
     ----------
@@ -348,18 +462,19 @@ class SensorSuite:
         self.W = wheel_speed_matrix(robot.drive, self.radius)
         self.J = np.linalg.pinv(self.W)  # Pham eq. (5): omega_rel = J psi_dot
         self.n_wheels = int(self.W.shape[0])
-        self._angle_bias = np.array(model.imu_angle_bias)
-        self._rate_bias = np.array(model.imu_rate_bias)
-        self._prev: _Previous | None = None
-        self._queue: deque[np.ndarray] = deque()
-        self._start = np.zeros(2)
         self.last: Reading | None = None
+        self.reset(np.zeros(N_X))
+
+    def law_params(self, position0: Any = (0.0, 0.0), ring_rows: int | None = None) -> Any:
+        """The sensor law's parameter record of this suite with the odometry starting at
+        ``position0`` (what :meth:`measure` runs; the compiled loop prints the same law)."""
+        return sensing_params(self.model, self.J, self.radius, self.dt, self.kinematics,
+                              position0, ring_rows)
 
     def reset(self, x0: np.ndarray) -> None:
         """Start a run: odometry at the initial position, encoders at zero, no history."""
-        self._start = np.asarray(x0, dtype=float)[:2].copy()
-        self._prev = None
-        self._queue.clear()
+        params = self.law_params(np.asarray(x0, dtype=float)[:2])
+        self._law = sensing_definition(self.n_wheels, self.model.delay_steps + 1).instance(params)
         self.last = None
 
     def signal_names(self) -> list[tuple[str, str]]:
@@ -386,37 +501,15 @@ class SensorSuite:
         ndarray, shape (10,)
             The measurement of ``delay_steps`` samples ago (:attr:`last` holds this sample's).
         """
-        m = self.model
-        x = np.asarray(x, dtype=float)
-        angles = x[2:5] + self._angle_bias
-        rates = x[7:10] + self._rate_bias
-        if m.imu_angle_noise > 0.0:
-            angles = angles + self.rng.normal(0.0, m.imu_angle_noise, 3)
-        if m.imu_rate_noise > 0.0:
-            rates = rates + self.rng.normal(0.0, m.imu_rate_noise, 3)
-        enc = quantize_angle(wheel_angles, m.encoder_counts_per_rev)
-        prev = self._prev
-        if m.wheel_speed == "exact":
-            speeds = np.asarray(wheel_speeds, dtype=float).copy()
-        elif prev is None:
-            speeds = np.zeros(self.n_wheels)
-        else:
-            speeds = (enc - prev.encoder) / self.dt
-        velocity = ball_velocity(self.J @ speeds, angles, rates, self.radius, self.kinematics)
-        if prev is None:
-            position = self._start.copy()
-        else:
-            mid = 0.5 * (angles + prev.angles)
-            rot, e = _world_maps(mid, self.kinematics)
-            d_omega = rot @ (self.J @ (enc - prev.encoder)) + e @ (angles - prev.angles)
-            position = prev.position + self.radius * np.array([d_omega[1], -d_omega[0]])
-        self._prev = _Previous(encoder=enc, angles=angles, position=position)
-        y = np.concatenate([position, angles, velocity, rates])
-        self.last = Reading(measurement=y, encoder_angles=enc, wheel_speeds=speeds)
-        self._queue.append(y)
-        while len(self._queue) > m.delay_steps + 1:
-            self._queue.popleft()
-        return self._queue[0].copy()
+        z = noise_draws(self.model, self.rng)
+        y = np.concatenate([np.asarray(x, dtype=float), np.asarray(wheel_angles, dtype=float),
+                            np.asarray(wheel_speeds, dtype=float)])
+        law = self._law
+        out = law.step(y, z)
+        o = law.signals
+        self.last = Reading(measurement=o.measurement.copy(), encoder_angles=o.encoder.copy(),
+                            wheel_speeds=o.speeds.copy())
+        return out
 
 
 def measurement_signal_names() -> tuple[str, ...]:
@@ -439,7 +532,8 @@ def make_rng(seed: int | np.random.Generator | None) -> np.random.Generator:
 
 
 __all__ = [
-    "KINEMATICS", "MEASUREMENT_SUFFIX", "WHEEL_SPEED_SOURCES", "Reading", "SensorModel",
-    "SensorSuite", "ball_velocity", "count_resolution", "make_rng", "measurement_signal_names",
-    "plant_kinematics", "quantize_angle", "relative_angular_velocity", "wheel_speed_function",
+    "KINEMATICS", "MEASUREMENT_SUFFIX", "N_DRAWS", "WHEEL_SPEED_SOURCES", "Reading",
+    "SensorModel", "SensorSuite", "ball_velocity", "count_resolution", "encoder_quantiser",
+    "make_rng", "measurement_signal_names", "noise_draws", "plant_kinematics", "quantize_angle",
+    "relative_angular_velocity", "sensing_definition", "sensing_params", "wheel_speed_function",
 ]
