@@ -94,13 +94,24 @@ def _assert_agree(fast, ref, states=1e-12):
 
 
 def test_noise_is_drawn_as_the_reference_draws_it(plant):
-    """One standard_normal block == normal(0, s, 3) per sample, angles then rates."""
+    """One standard_normal block == the reference's draws per sample (noise_draws), angles then
+    rates; scaled, the numbers of normal(0, s, 3) (what the reference drew before the law)."""
+    from ballbot.sensors import noise_draws
+
     hw = prepare_hardware(plant, None, NOISY, 0, 5, 1, 40, 0.015)
     rng = np.random.default_rng(5)
+    old = np.random.default_rng(5)
     for k in range(40):
-        angle = rng.normal(0.0, NOISY.imu_angle_noise, 3)
-        rate = rng.normal(0.0, NOISY.imu_rate_noise, 3)
-        np.testing.assert_array_equal(hw.h_noise[0, k], np.concatenate([angle, rate]))
+        np.testing.assert_array_equal(hw.h_noise[0, k], noise_draws(NOISY, rng))
+        angle = old.normal(0.0, NOISY.imu_angle_noise, 3)
+        rate = old.normal(0.0, NOISY.imu_rate_noise, 3)
+        np.testing.assert_array_equal(NOISY.imu_angle_noise * hw.h_noise[0, k, :3], angle)
+        np.testing.assert_array_equal(NOISY.imu_rate_noise * hw.h_noise[0, k, 3:], rate)
+    only_rates = prepare_hardware(plant, None, PLANAR, 0, 5, 1, 40, 0.015)
+    rng = np.random.default_rng(5)
+    for k in range(40):
+        np.testing.assert_array_equal(only_rates.h_noise[0, k], noise_draws(PLANAR, rng))
+    assert not np.any(only_rates.h_noise[0, :, :3])
 
 
 def test_kernel_wheel_speeds_and_table_columns(plant):
@@ -119,8 +130,7 @@ def test_kernel_wheel_speeds_and_table_columns(plant):
         kernel._wheel_speeds(x, plant.parameters, np.ascontiguousarray(plant.wheel_speed_matrix.T),
                              out)
         np.testing.assert_allclose(out, plant.wheel_speeds(x), rtol=1e-14, atol=1e-14)
-    names = ("H_AUG", "H_SENS", "H_PLANAR", "H_EXACT", "H_MDELAY", "H_CDELAY", "H_NA", "H_NR",
-             "H_COUNTS", "R_ABIAS", "R_RBIAS", "R_Q", "R_DT", "R_RADIUS")
+    names = ("H_AUG", "H_SENS", "H_CDELAY")
     assert [getattr(kernel, k) for k in names] == [getattr(sensors, "_" + k) for k in names]
 
 

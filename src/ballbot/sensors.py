@@ -463,7 +463,7 @@ class SensorSuite:
         self.J = np.linalg.pinv(self.W)  # Pham eq. (5): omega_rel = J psi_dot
         self.n_wheels = int(self.W.shape[0])
         self.last: Reading | None = None
-        self.reset(np.zeros(N_X))
+        self._law: Any = None  # the law's Python target, built by reset
 
     def law_params(self, position0: Any = (0.0, 0.0), ring_rows: int | None = None) -> Any:
         """The sensor law's parameter record of this suite with the odometry starting at
@@ -501,6 +501,8 @@ class SensorSuite:
         ndarray, shape (10,)
             The measurement of ``delay_steps`` samples ago (:attr:`last` holds this sample's).
         """
+        if self._law is None:
+            self.reset(np.zeros(N_X))
         z = noise_draws(self.model, self.rng)
         y = np.concatenate([np.asarray(x, dtype=float), np.asarray(wheel_angles, dtype=float),
                             np.asarray(wheel_speeds, dtype=float)])

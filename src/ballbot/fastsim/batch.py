@@ -673,7 +673,7 @@ def simulate_batch(
                 refs)
     n_rec_rows = max(b - a for a, b in group_range) + 1
     hw = prepare_hardware(plant, robots, sensors, delay_steps, seed, n, n_rec_rows - 1, dt,
-                          raw=[m is not None for m in imus])
+                          raw=[m is not None for m in imus], x0=x0a)
     raw = prepare_raw(plant, robots, imus, estimators, x0a, _one_or_per_run(seed, n, "seed"),
                       imu_counts, dt)
 
@@ -730,7 +730,7 @@ def simulate_batch(
                  imu=np.full((n_rec if raw else 0, max(imu_counts) if raw else 0,
                               raw.n_sample if raw else 0), np.nan))
     n_samples = np.zeros(n, np.int64)
-    tables = hw.kernel_tables(n_samples)
+    tables = hw.kernel_tables(n_samples, kernel, row_runs)
     plant_runs = Runs(x0=x0a.copy(), params=pr, wheels=wt, limit=lim, cos_fall=cos_fall)
     if method == "rk4":
         tl = np.array(task_l, dtype=np.int64)

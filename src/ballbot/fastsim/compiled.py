@@ -23,10 +23,12 @@ controller law, in this order:
 * the raw path's block (:func:`raw_laws`): with raw sensors, the estimator's law and the raw
   reading's, printed the same way (``est_*``, ``imu_*``; one kernel module per controller law
   and estimator kind), else stubs of those names that no loop compiles;
+* the sensor model's block (:func:`sensor_law`): the law of :mod:`ballbot.sensors`, printed
+  the same way (``sens_*``) into every module (the hardware part calls it);
 * the other parts of :mod:`ballbot.fastsim.kernel` (integrators, crossing search, hardware, the
   controller sample, the loops), as they are written.
 
-The text is cached in the model cache directory under a key of the model's own key, the law's
+The text is cached in the model cache directory under a key of the model's own key, the laws'
 printed text, this generator and the template files (:func:`kernel_key`); numba caches the
 compiled functions next to it. The loops' arguments are the named layouts of
 :mod:`ballbot.fastsim.layouts`.
@@ -215,7 +217,18 @@ def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
     return KernelLaw(definition.name, digest, lambda: text, *layouts)
 
 
-_ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading"}
+_ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading", "sens": "sensor model"}
+
+
+@functools.lru_cache(maxsize=16)
+def sensor_law(n_wheels: int = 3, ring_rows: int = 1) -> KernelLaw:
+    """The sensor model's block (``sens_reset``, ``sens_step``): the law of
+    :func:`ballbot.sensors.sensing_definition`, printed into every kernel module (the hardware
+    part calls it). The text is the same for every size; the records of a batch are those of
+    its wheels and longest measurement delay (``ring_rows`` = delay + 1)."""
+    from ballbot.sensors import sensing_definition
+
+    return kernel_law(sensing_definition(int(n_wheels), int(ring_rows)), "sens")
 
 
 @dataclass(frozen=True, eq=False)
@@ -367,7 +380,7 @@ def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int,
         "model": "fastsim-threed", "generator_version": GENERATOR_VERSION,
         "model_key": options.key(), "lanes": lanes, "numba": numba.__version__,
         "source_sha256": _generator_digest(), "law": name, "law_sha256": digest,
-        "math_mode": math_mode,
+        "math_mode": math_mode, "sensors_sha256": sensor_law().digest,
     })
 
 
@@ -414,7 +427,8 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
     )
     # the first part (compile options, small pieces) before the printed blocks, which use it
     return "\n\n".join([header, parts[0], model_block(options, lanes, model, math_mode),
-                        law.source(), _NO_RAW if raw is None else raw.source(), *parts[1:]])
+                        law.source(), _NO_RAW if raw is None else raw.source(),
+                        sensor_law().source(), *parts[1:]])
 
 
 _KERNELS: dict[str, ModuleType] = {}

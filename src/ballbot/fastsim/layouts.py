@@ -53,11 +53,13 @@ latest raw reading (6 + n_u), estimate (10) and estimator signals, and per IMU s
 its time, reading, the torque demand held from it on (n_u) and the true state (10)
 (:mod:`ballbot.fastsim.rawpath`)."""
 
-Hardware = namedtuple("Hardware", ["flags", "real", "J", "noise", "n_samples"])
+Hardware = namedtuple("Hardware", ["flags", "noise", "sens", "n_samples"])
 """The sensor models and delays of the runs (:mod:`ballbot.fastsim.sensors`): integer
-``flags`` (N, 9) and real settings ``real`` (N, 9), ``J`` = pinv(W) (N, 3, n_u), the IMU noise
-of every sample ``noise`` (N, S, 6), and the samples each run took, ``n_samples`` (N,) (written).
-Passed as None when no run has any (the kernel variant without them)."""
+``flags`` (N, 3) (wheel angles, a sensor model, the computation delay), the standard normal
+draws of every sample ``noise`` (N, S, 6) ((N, 1, 6) of zeros when no run's IMU is noisy), the
+sensor law's records ``sens`` (a Law, one row per lane as the controller's) and the samples each
+run took, ``n_samples`` (N,) (written). Passed as None when no run has any (the kernel variant
+without them)."""
 
 Raw = namedtuple("Raw", ["est", "imu", "noise", "n_imu"])
 """The raw sensors and estimators of the runs (:mod:`ballbot.fastsim.rawpath`): the estimator's
@@ -78,14 +80,14 @@ Active = namedtuple("Active", ["any", "n", "on", "force", "height", "torque"])
 the derivative and the crossing search (None where no run of the batch has disturbances)."""
 
 LaneMemory = namedtuple("LaneMemory", [
-    "zw", "zwn", "wk", "angles", "position", "encoder", "speeds", "true_speeds", "meas_ring",
-    "meas", "cmd_ring", "clip_ring", "limited", "samples"])
+    "zw", "zwn", "wk", "encoder", "speeds", "true_speeds", "sens_y", "meas", "cmd_ring",
+    "clip_ring", "limited", "samples"])
 """Built in the kernel: per lane, the wheel angles now and after the step ``zw``, ``zwn``, the
-wheel speeds at the four RK4 stages ``wk``, the sensor estimator's last IMU ``angles``, its
-ball ``position``, ``encoder`` readings and wheel-speed estimates ``speeds``, the true wheel
-speeds at the last sample, the last measurements ``meas_ring`` and what the controller received
-``meas``, the last commands ``cmd_ring`` and their clip flags ``clip_ring``, the clip flag of
-the command held (``limited``) and the samples taken."""
+wheel speeds at the four RK4 stages ``wk``, the last sample's encoder readings and wheel-speed
+estimates (``encoder``, ``speeds``: the sensor law's signals, kept for the recorded rows), the
+true wheel speeds at the last sample, the sensor law's measurement input ``sens_y`` (scratch),
+what the controller received ``meas``, the last commands ``cmd_ring`` and their clip flags
+``clip_ring``, the clip flag of the command held (``limited``) and the samples taken."""
 
 StepContext = namedtuple("StepContext", ["x", "T", "p", "q", "active", "cos_fall", "scratch"])
 """Built in the kernel: the integrator step a fall crossing is searched in. ``x`` the state at the

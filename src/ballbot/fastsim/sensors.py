@@ -8,17 +8,19 @@ The compiled loop (``kernel/hardware.py``) has the real-robot effects of
   error-controlled state, as in the reference, so that the step sequence is the same);
 * the sensor model of :class:`ballbot.sensors.SensorSuite` (IMU noise and bias, encoder
   quantisation, wheel speeds by backward difference or exact, ball velocity through pinv(W),
-  odometry by the midpoint rule, measurement delay), with either kinematics;
+  odometry by the midpoint rule, measurement delay), with either kinematics: its law
+  (:func:`ballbot.sensors.sensing_definition`), printed into the kernel, on the parameter
+  record the reference builds (:meth:`~ballbot.sensors.SensorSuite.law_params`);
 * the computation delay (``delay_steps``: the command of sample k applied from sample
   k + d on, zeros before).
 
 The IMU noise is drawn here, before the run, from the run's own
 :class:`numpy.random.Generator` (:func:`ballbot.sensors.make_rng` of its seed) in the order
-in which the reference draws it: per sample ``normal(0, s_angle, 3)`` then ``normal(0, s_rate,
-3)``, each only where its standard deviation is positive. ``normal(loc, scale)`` is
-``loc + scale * standard_normal()`` on the same stream, so one ``standard_normal((S, k))`` gives
-the same numbers; the kernel reads them as arrays. A Generator passed in is left in the state
-the reference leaves it in (its draws for the samples the run really took).
+in which the reference draws it (:func:`ballbot.sensors.noise_draws`): per sample
+``standard_normal(3)`` for the angles then for the rates, each only where its standard deviation
+is positive, so one ``standard_normal((S, k))`` gives the same numbers; the kernel hands the
+sample's row to the law. A Generator passed in is left in the state the reference leaves it in
+(its draws for the samples the run really took).
 """
 
 from __future__ import annotations
@@ -35,16 +37,15 @@ from ballbot.errors import BallbotInputError
 from ballbot.models.states import STATE
 from ballbot.sensors import (
     MEASUREMENT_SUFFIX,
+    N_DRAWS,
     SensorModel,
     SensorSuite,
-    count_resolution,
     make_rng,
 )
 
-# Columns of the kernel's per-run tables (H_* and R_* of kernel/hardware.py).
-_H_AUG, _H_SENS, _H_PLANAR, _H_EXACT, _H_MDELAY, _H_CDELAY, _H_NA, _H_NR, _H_COUNTS = range(9)
-_R_ABIAS, _R_RBIAS, _R_Q, _R_DT, _R_RADIUS = 0, 3, 6, 7, 8
-_N_INT = _N_REAL = 9
+# Columns of the kernel's per-run flags (H_* of kernel/hardware.py).
+_H_AUG, _H_SENS, _H_CDELAY = range(3)
+_N_INT = 3
 
 
 def _per_run(value: Any, n: int, what: str) -> list[Any]:
@@ -78,8 +79,13 @@ class Hardware:
     ----------
     on : bool
         Some run has sensors or a computation delay (the kernel then does that work).
-    h_int, h_real, h_J, h_noise : ndarray
-        The kernel's tables (see the template's *sensors and delay* section).
+    h_int, h_noise : ndarray
+        The kernel's flags (N, 3) and standard normal draws (N, S, 6).
+    sens_params : list
+        Each run's parameter record of the sensor law (a placeholder for a run without a
+        sensor model), for a delay ring of ``ring_rows``.
+    ring_rows : int
+        The longest measurement delay of the runs, + 1.
     aug : ndarray of bool, shape (N,)
         Runs with wheel angles and the extra signals (a sensor model or a delay), as the
         reference's ``_Hardware``.
@@ -93,9 +99,9 @@ class Hardware:
 
     on: bool
     h_int: np.ndarray
-    h_real: np.ndarray
-    h_J: np.ndarray
     h_noise: np.ndarray
+    sens_params: list[Any]
+    ring_rows: int
     aug: np.ndarray
     sensors: list[SensorModel | None]
     delay_steps: list[int]
@@ -109,7 +115,15 @@ class Hardware:
         """Columns of the recorded signal rows: measurement, 4 per wheel, limit flag."""
         return len(STATE) + 4 * self.n_u + 1
 
-    def kernel_tables(self, n_samples: np.ndarray) -> Any:
+    def sensor_law(self, ring_rows: int | None = None) -> Any:
+        """The kernel's sensor law (:func:`ballbot.fastsim.compiled.sensor_law`) of these runs'
+        wheels and delay ring (or a ring of ``ring_rows``)."""
+        from ballbot.fastsim.compiled import sensor_law
+
+        return sensor_law(self.n_u, self.ring_rows if ring_rows is None else ring_rows)
+
+    def kernel_tables(self, n_samples: np.ndarray, kernel: Any,
+                      rows: Sequence[int]) -> Any:
         """The kernel's ``hw`` (a :class:`ballbot.fastsim.layouts.Hardware`), or None when no run
         has sensors or a delay (the kernel variant without that code).
 
@@ -117,12 +131,28 @@ class Hardware:
         ----------
         n_samples : ndarray of int, shape (N,)
             Written by the kernel: the controller samples each run took.
+        kernel : module
+            The kernel module the records are for.
+        rows : sequence of int
+            ``rows[q]`` is the run of law row q (a lane of a task), as the controller's.
         """
+        from ballbot.fastsim.compiled import law_records
         from ballbot.fastsim.layouts import Hardware as HardwareTables
 
         if not self.on:
             return None
-        return HardwareTables(self.h_int, self.h_real, self.h_J, self.h_noise, n_samples)
+        sens = law_records(kernel, self.sensor_law(), [self.sens_params[r] for r in rows])
+        return HardwareTables(self.h_int, self.h_noise, sens, n_samples)
+
+    def write_run(self, tables: Any, e: int) -> None:
+        """Put this preparation's one run into row ``e`` of kernel tables of another size (the
+        environments' stepper: one row per environment, a delay ring at least as long)."""
+        tables.flags[e] = self.h_int[0]
+        tables.noise[e] = self.h_noise[0] if self.h_noise.shape[1:] == tables.noise.shape[1:] \
+            else 0.0
+        params = self.sens_params[0]
+        for f in self.sensor_law().params.fields:
+            getattr(tables.sens.params, f.name)[e] = getattr(params, f.name)
 
     def finish(self, n_samples: np.ndarray) -> None:
         """Leave each Generator given as a seed where the reference leaves it.
@@ -174,7 +204,7 @@ class Hardware:
 
 def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, delay_steps: Any,
                      seed: Any, n: int, n_samples: int, dt: float,
-                     raw: Sequence[bool] | None = None) -> Hardware:
+                     raw: Sequence[bool] | None = None, x0: Any = None) -> Hardware:
     """The kernel's tables for N runs.
 
     Parameters
@@ -197,6 +227,8 @@ def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, del
     raw : sequence of N bool, optional
         Runs with raw sensors and an estimator (:mod:`ballbot.fastsim.rawpath`): they have
         wheel angles and the hardware's signals too; no sensor model with them.
+    x0 : ndarray, shape (N, 10), optional
+        Initial states (the odometry starts at their positions; default zeros).
     """
     models = _per_run(sensors, n, "sensors")
     raw = [False] * n if raw is None else list(raw)
@@ -218,34 +250,31 @@ def prepare_hardware(plant: Any, robots: Sequence[Any] | None, sensors: Any, del
     aug = np.array([m is not None or d > 0 or w for m, d, w in zip(models, delays, raw,
                                                                    strict=True)], dtype=bool)
     h_int = np.zeros((n, _N_INT), dtype=np.int64)
-    h_real = np.zeros((n, _N_REAL))
-    h_J = np.zeros((n, 3, n_u))
     noisy = any(m is not None and (m.imu_angle_noise > 0.0 or m.imu_rate_noise > 0.0)
                 for m in models)
-    h_noise = np.zeros((n, n_samples if noisy else 1, 6))
-    hw = Hardware(on=bool(aug.any()), h_int=h_int, h_real=h_real, h_J=h_J, h_noise=h_noise,
-                  aug=aug, sensors=models, delay_steps=delays, seeds=seeds, n_u=n_u)
+    h_noise = np.zeros((n, n_samples if noisy else 1, N_DRAWS))
+    ring_rows = 1 + max((m.delay_steps for m in models if m is not None), default=0)
+    hw = Hardware(on=bool(aug.any()), h_int=h_int, h_noise=h_noise, sens_params=[],
+                  ring_rows=ring_rows, aug=aug, sensors=models, delay_steps=delays, seeds=seeds,
+                  n_u=n_u)
     h_int[:, _H_AUG] = aug
     h_int[:, _H_CDELAY] = delays
+    x0 = np.zeros((n, 2)) if x0 is None else np.asarray(x0, dtype=float).reshape(n, -1)
+    suites: dict[tuple[int, SensorModel], SensorSuite] = {}
     for i, model in enumerate(models):
-        if model is None:
+        # one suite per robot and model (it validates and gives the reference's parameters)
+        key = (id(robots[i]), SensorModel() if model is None else model)
+        suite = suites.get(key)
+        if suite is None:
+            view = SimpleNamespace(robot=robots[i], name=plant.name, state=plant.state)
+            suite = suites[key] = SensorSuite(key[1], view, dt, make_rng(0))
+        if model is None:  # never read: the kernel hands such a run the true state
+            hw.sens_params.append(suite.law_params(ring_rows=ring_rows))
             continue
-        view = SimpleNamespace(robot=robots[i], name=plant.name, state=plant.state)
-        rng = make_rng(seeds[i])
-        suite = SensorSuite(model, view, dt, rng)  # validates; gives J, radius, kinematics
-        h_int[i, [_H_SENS, _H_PLANAR, _H_EXACT, _H_MDELAY, _H_COUNTS]] = (
-            1, suite.kinematics == "planar", model.wheel_speed == "exact", model.delay_steps,
-            model.encoder_counts_per_rev > 0)
-        h_real[i, _R_ABIAS:_R_ABIAS + 3] = model.imu_angle_bias
-        h_real[i, _R_RBIAS:_R_RBIAS + 3] = model.imu_rate_bias
-        counts = model.encoder_counts_per_rev
-        h_real[i, _R_Q] = count_resolution(counts) if counts else 0.0
-        h_real[i, _R_DT] = suite.dt
-        h_real[i, _R_RADIUS] = suite.radius
-        h_J[i] = suite.J
-        _draw_noise(hw, i, model, rng, n_samples)
+        h_int[i, _H_SENS] = 1
+        hw.sens_params.append(suite.law_params(x0[i], ring_rows))
+        _draw_noise(hw, i, model, make_rng(seeds[i]), n_samples)
     return hw
-
 
 def _draw_noise(hw: Hardware, i: int, model: SensorModel, rng: np.random.Generator,
                 n_samples: int) -> None:
@@ -253,16 +282,13 @@ def _draw_noise(hw: Hardware, i: int, model: SensorModel, rng: np.random.Generat
     scales = [s for s in (model.imu_angle_noise, model.imu_rate_noise) if s > 0.0]
     if not scales:
         return
-    hw.h_int[i, _H_NA] = model.imu_angle_noise > 0.0
-    hw.h_int[i, _H_NR] = model.imu_rate_noise > 0.0
     if isinstance(hw.seeds[i], np.random.Generator):
         hw._restore.append((i, rng, rng.bit_generator.state, 3 * len(scales)))
     z = rng.standard_normal((n_samples, 3 * len(scales)))
     col = 0
     for c, s in ((0, model.imu_angle_noise), (3, model.imu_rate_noise)):
         if s > 0.0:
-            # normal(0, s) is 0 + s * standard_normal (numpy's random_normal): the same bits
-            hw.h_noise[i, :, c:c + 3] = 0.0 + s * z[:, col:col + 3]
+            hw.h_noise[i, :, c:c + 3] = z[:, col:col + 3]
             col += 3
 
 

@@ -109,16 +109,19 @@ class PeriodStepper:
             limit=np.full((n, n_u), np.inf), cos_fall=np.full(n, -2.0), x0=np.zeros((n, n_x)),
             ref=np.zeros((n, 6)), action=np.zeros((n, n_u)), residual=np.zeros(n, np.int64),
             base=np.zeros((n, n_u)), applied=np.zeros((n, n_u)))
-        self.hw = Hardware(flags=np.zeros((n, 9), np.int64), real=np.zeros((n, 9)),
-                           J=np.zeros((n, 3, n_u)), noise=np.zeros((n, self.max_samples, 6)),
-                           n_samples=np.zeros(n, np.int64))
         d = self.max_delay + 1
+        # the sensor law's rows, each set by reset (a ring for the longest delay)
+        none = prepare_hardware(plant, None, None, 0, None, 1, 1, self.dt)
+        self.hw = Hardware(flags=np.zeros((n, 3), np.int64),
+                           noise=np.zeros((n, self.max_samples, 6)),
+                           sens=law_records(self.kernel, none.sensor_law(d),
+                                            [none.sens_params[0]] * n),
+                           n_samples=np.zeros(n, np.int64))
         self.mem = LaneMemory(
-            np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, 3)),
-            np.zeros((n, 2)), np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, n_u)),
-            np.zeros((n, d, N_Y)), np.zeros((n, N_Y)), np.zeros((n, d, n_u)),
-            np.zeros((n, d), dtype=np.bool_), np.zeros(n, dtype=np.bool_),
-            np.zeros(n, dtype=np.int64))
+            np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, n_u)),
+            np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, N_X + 2 * n_u)),
+            np.zeros((n, N_Y)), np.zeros((n, d, n_u)), np.zeros((n, d), dtype=np.bool_),
+            np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64))
         k = max(1, int(max_pushes))
         self.dist = Disturbances(n=np.zeros(n, np.int64), start=np.zeros((n, k)),
                                  end=np.zeros((n, k)), force=np.zeros((n, k, 3)),
@@ -180,11 +183,8 @@ class PeriodStepper:
             raise BallbotInputError(f"delays must be <= {self.max_delay} samples (max_delay), "
                                     f"got {max(int(delay_steps), model_delay)}")
         hw = prepare_hardware(self.plant, None if robot is None else [robot], sensors,
-                              delay_steps, seed, 1, self.max_samples, self.dt)
-        self.hw.flags[e] = hw.h_int[0]
-        self.hw.real[e] = hw.h_real[0]
-        self.hw.J[e] = hw.h_J[0]
-        self.hw.noise[e] = hw.h_noise[0] if hw.h_noise.shape[1] == self.max_samples else 0.0
+                              delay_steps, seed, 1, self.max_samples, self.dt, x0=x0[None])
+        hw.write_run(self.hw, e)
         self._set_pushes(e, () if pushes is None else tuple(pushes))
         self.kernel.env_reset(e, env, self.law, self.hw, self.mem)
 

@@ -125,3 +125,16 @@ def imu_step(params, state, work, y, r, u, signals, row):
     """The raw reading law's ``step``: y = [x, x_dot, wheel angles], r = the 12 draws,
     u = the raw reading."""
     raise NotImplementedError
+
+
+@njit
+def sens_reset(params, state, row):
+    """The sensor law's ``reset`` (the next sample is the run's first)."""
+    raise NotImplementedError
+
+
+@njit
+def sens_step(params, state, work, y, r, u, signals, row):
+    """The sensor law's ``step``: y = [x, wheel angles, true wheel speeds], r = the 6 draws,
+    u = what the controller receives."""
+    raise NotImplementedError

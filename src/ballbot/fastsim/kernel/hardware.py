@@ -1,34 +1,32 @@
 """Wheel angles and speeds, the sensor model and the computation delay: the real robot's effects.
 
 The effects of :func:`ballbot.simulation.simulate` (its _Hardware) that the compiled loop has:
-wheel angles integrated with the plant, the sensor model of :class:`ballbot.sensors.SensorSuite`
-and the computation delay. :mod:`ballbot.fastsim.sensors` fills the per-run tables (a Hardware of
+wheel angles integrated with the plant, the sensor model and the computation delay. The sensor
+model is the law of :func:`ballbot.sensors.sensing_definition` (``sens_reset``, ``sens_step``,
+printed from its one definition, the law :class:`ballbot.sensors.SensorSuite` runs): here only
+its plumbing (the lane's measurement input, the sample's pre-drawn noise, the law's row).
+:mod:`ballbot.fastsim.sensors` fills the per-run tables (a Hardware of
 :mod:`ballbot.fastsim.layouts`): columns of ``flags``: the run has hardware (wheel angles,
-signals), a sensor model, planar kinematics, exact wheel speeds, measurement delay, computation
-delay, IMU angle noise, IMU rate noise, a quantising encoder (``H_*``); columns of ``real``: IMU
-angle bias (3), rate bias (3), count q, sample period, ball radius (``R_*``). Each lane keeps its
-LaneMemory rows (:func:`_hw_alloc`).
+signals), a sensor model, computation delay (``H_*``). Each lane keeps its LaneMemory rows
+(:func:`_hw_alloc`).
 """
-
-import math
 
 import numpy as np
 from numba import njit
 
 from ballbot.fastsim.kernel.common import _JIT, _JIT_ENTRY, _JIT_NO_RC
 from ballbot.fastsim.kernel.generated import (
-    I_PHI,
-    I_PSID,
     N_Q,
     N_X,
     N_Y,
     drive_jacobian,
     drive_lanes,
+    sens_reset,
+    sens_step,
 )
 from ballbot.fastsim.layouts import LaneMemory
 
-H_AUG, H_SENS, H_PLANAR, H_EXACT, H_MDELAY, H_CDELAY, H_NA, H_NR, H_COUNTS = range(9)
-R_ABIAS, R_RBIAS, R_Q, R_DT, R_RADIUS = 0, 3, 6, 7, 8
+H_AUG, H_SENS, H_CDELAY = range(3)
 
 
 @njit(**_JIT_ENTRY, _nrt=False)  # tests call it from Python
@@ -131,144 +129,55 @@ def _rk4_wheels(x, h, p1, wt1, scratch, zw):
 @njit(**_JIT)
 def _hw_alloc(L, n_u, runs, hw):
     """The LaneMemory of a block of L lanes (runs[j] in lane j) for the Hardware tables ``hw``:
-    its rings hold the longest measurement and computation delay of the block's runs."""
-    dm = 0
+    its command ring holds the longest computation delay of the block's runs."""
     dc = 0
     for j in range(L):
-        dm = max(dm, hw.flags[runs[j], H_MDELAY])
         dc = max(dc, hw.flags[runs[j], H_CDELAY])
     n = L
     return LaneMemory(
-        np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, 3)),
-        np.zeros((n, 2)), np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, n_u)),
-        np.zeros((n, dm + 1, N_Y)), np.zeros((n, N_Y)), np.zeros((n, dc + 1, n_u)),
-        np.zeros((n, dc + 1), dtype=np.bool_), np.zeros(n, dtype=np.bool_),
-        np.zeros(n, dtype=np.int64))
+        np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, n_u)),
+        np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, N_X + 2 * n_u)),
+        np.zeros((n, N_Y)), np.zeros((n, dc + 1, n_u)), np.zeros((n, dc + 1), dtype=np.bool_),
+        np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64))
 
 
 @njit(**_JIT_NO_RC)
-def _omega_world(ph, th, ps, planar, v0, v1, v2, w0, w1, w2):
-    """The first two entries of R v + E w (ballbot.sensors._world_maps; R = E = I if planar).
+def _hw_measure(j, r, row, x1, wa, p1, wt1, hw, mem):
+    """Take a controller sample of lane j (run r, sensor law row ``row``): mem.meas[j] is what
+    the controller receives.
 
-    R = Rz(psi) Ry(theta) Rx(phi) and E the Euler-rate matrix, written as
-    ballbot.models.newton_euler.rotation and euler_rate_matrix write them.
+    With a sensor model, a step of the sensor law on ``[x, wheel angles, true wheel speeds]``
+    and this sample's pre-drawn standard normals (its reset first, at the run's first sample);
+    its encoder readings and wheel-speed estimates are kept for the recorded rows. Without one
+    the controller receives the true state. Also keeps the true wheel speeds
+    (mem.true_speeds[j]).
     """
-    if planar:
-        return v0 + w0, v1 + w1
-    cf = math.cos(ph)
-    sf = math.sin(ph)
-    ct = math.cos(th)
-    st = math.sin(th)
-    cp = math.cos(ps)
-    sp = math.sin(ps)
-    r0 = cp * ct * v0 + (cp * st * sf - sp * cf) * v1 + (cp * st * cf + sp * sf) * v2
-    r1 = sp * ct * v0 + (sp * st * sf + cp * cf) * v1 + (sp * st * cf - cp * sf) * v2
-    e0 = cp * ct * w0 + (-sp) * w1 + 0.0 * w2
-    e1 = sp * ct * w0 + cp * w1 + 0.0 * w2
-    return r0 + e0, r1 + e1
-
-
-@njit(**_JIT_NO_RC)
-def _hw_measure(j, r, x1, wa, p1, wt1, x0s, hw, mem):
-    """Take a controller sample of lane j (run r): mem.meas[j] is what the controller receives.
-
-    As ballbot.sensors.SensorSuite.measure, in its order of operations: IMU angles and rates
-    with bias and the pre-drawn noise of this sample, encoders ``floor(angle / q) q``, wheel
-    speeds (backward difference, zero at the first sample, or exact), ball velocity through
-    pinv(W), odometry by the midpoint rule, then the measurement delay. Without a sensor model
-    the controller receives the true state. Also keeps the true wheel speeds (mem.true_speeds[j]).
-    """
-    h_int = hw.flags
-    hr = hw.real[r]
-    jm = hw.J[r]
-    prev_ang = mem.angles[j]
-    pos = mem.position[j]
-    enc = mem.encoder[j]
-    spd = mem.speeds[j]
     wtrue = mem.true_speeds[j]
-    ring = mem.meas_ring[j]
     meas = mem.meas[j]
-    nsamp = mem.samples
-    k = nsamp[j]
-    nsamp[j] = k + 1
+    k = mem.samples[j]
+    mem.samples[j] = k + 1
     _wheel_speeds(x1, p1, wt1, wtrue)
-    if not h_int[r, H_SENS]:
+    if not hw.flags[r, H_SENS]:
         for i in range(N_Y):
             meas[i] = x1[i]
         return
-    ph = x1[I_PHI] + hr[R_ABIAS]
-    th = x1[I_PHI + 1] + hr[R_ABIAS + 1]
-    ps = x1[I_PHI + 2] + hr[R_ABIAS + 2]
-    pd = x1[I_PSID - 2] + hr[R_RBIAS]
-    td = x1[I_PSID - 1] + hr[R_RBIAS + 1]
-    sd = x1[I_PSID] + hr[R_RBIAS + 2]
-    if h_int[r, H_NA]:
-        noise = hw.noise[r, k]
-        ph = ph + noise[0]
-        th = th + noise[1]
-        ps = ps + noise[2]
-    if h_int[r, H_NR]:
-        noise = hw.noise[r, k]
-        pd = pd + noise[3]
-        td = td + noise[4]
-        sd = sd + noise[5]
-    q = hr[R_Q]
-    dt = hr[R_DT]
-    rad = hr[R_RADIUS]
-    planar = h_int[r, H_PLANAR] != 0
-    # encoder increments over the sample: pinv(W) of them for the odometry
-    j0 = 0.0
-    j1 = 0.0
-    j2 = 0.0
-    n_u = enc.shape[0]
-    for i in range(n_u):
-        e = math.floor(wa[i] / q) * q if h_int[r, H_COUNTS] else wa[i]
-        d = e - enc[i]
-        enc[i] = e
-        if h_int[r, H_EXACT]:
-            spd[i] = wtrue[i]
-        elif k == 0:
-            spd[i] = 0.0
-        else:
-            spd[i] = d / dt
-        j0 += jm[0, i] * d
-        j1 += jm[1, i] * d
-        j2 += jm[2, i] * d
-    o0 = 0.0
-    o1 = 0.0
-    o2 = 0.0
-    for i in range(n_u):
-        o0 += jm[0, i] * spd[i]
-        o1 += jm[1, i] * spd[i]
-        o2 += jm[2, i] * spd[i]
-    b0, b1 = _omega_world(ph, th, ps, planar, o0, o1, o2, pd, td, sd)
+    law = hw.sens
     if k == 0:
-        pos[0] = x0s[r, 0]
-        pos[1] = x0s[r, 1]
-    else:
-        d0, d1 = _omega_world(0.5 * (ph + prev_ang[0]), 0.5 * (th + prev_ang[1]),
-                              0.5 * (ps + prev_ang[2]), planar, j0, j1, j2,
-                              ph - prev_ang[0], th - prev_ang[1], ps - prev_ang[2])
-        pos[0] = pos[0] + rad * d1
-        pos[1] = pos[1] + rad * (-d0)
-    prev_ang[0] = ph
-    prev_ang[1] = th
-    prev_ang[2] = ps
-    dm = h_int[r, H_MDELAY]
-    row = ring[k % (dm + 1)]
-    row[0] = pos[0]
-    row[1] = pos[1]
-    row[2] = ph
-    row[3] = th
-    row[4] = ps
-    row[5] = rad * b1
-    row[6] = rad * (-b0)
-    row[7] = pd
-    row[8] = td
-    row[9] = sd
-    src = ring[max(0, k - dm) % (dm + 1)]
-    for i in range(N_Y):
-        meas[i] = src[i]
+        sens_reset(law.params, law.state, row)
+    n_u = wa.shape[0]
+    y = mem.sens_y[j]
+    for i in range(N_X):
+        y[i] = x1[i]
+    for i in range(n_u):
+        y[N_X + i] = wa[i]
+        y[N_X + n_u + i] = wtrue[i]
+    # the noise table has one row of zeros when no run is noisy (a sample beyond the table
+    # reads its last row rather than past its end)
+    z = hw.noise[r, min(k, hw.noise.shape[1] - 1)]
+    sens_step(law.params, law.state, law.work, y, z, meas, law.signals, row)
+    for i in range(n_u):
+        mem.encoder[j, i] = law.signals.encoder[row, i]
+        mem.speeds[j, i] = law.signals.speeds[row, i]
 
 
 @njit(**_JIT_NO_RC)

@@ -164,8 +164,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                            reading[j], est[j])
                 nimu[j] += 1
             if hw is not None and aug[j]:
-                _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
-                            hw, mem)
+                _hw_measure(j, r, row0 + j, xs[j], mem.zw[j], plant.params[r],
+                            plant.wheels[r], hw, mem)
                 if raw is not None:
                     for i in range(N_Y):
                         mem.meas[j, i] = est[j, i]
@@ -201,8 +201,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, grid, plant, dist, law, out,
                            reading[j], est[j])
                 nimu[j] += 1
             if hw is not None and aug[j]:
-                _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
-                            hw, mem)
+                _hw_measure(j, r, row0 + j, xs[j], mem.zw[j], plant.params[r],
+                            plant.wheels[r], hw, mem)
                 if raw is not None:
                     for i in range(N_Y):
                         mem.meas[j, i] = est[j, i]
@@ -484,7 +484,7 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw)
                         xdot, reading, est)
             nimu += 1
         if hw is not None and aug:
-            _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            _hw_measure(0, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
             if raw is not None:
                 for i in range(N_Y):
                     mem.meas[0, i] = est[i]
@@ -517,7 +517,7 @@ def run_one_rk45(r, row, i0, i1, tol, grid, plant, dist, law, out, rec, hw, raw)
                         xdot, reading, est)
             nimu += 1
         if hw is not None and aug:
-            _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            _hw_measure(0, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
             if raw is not None:
                 for i in range(N_Y):
                     mem.meas[0, i] = est[i]

@@ -47,7 +47,8 @@ from ballbot.fastsim.kernel.rk4 import _lane_forces
 @njit(**_JIT_ENTRY)
 def env_reset(e, env, law, hw, mem):
     """Environment e starts an episode at ``env.x0[e]``: prepared parameters, the law's reset,
-    wheel angles and sensor memory zeroed, the first measurement (``mem.meas[e]``)."""
+    wheel angles and sensor memory zeroed, the first measurement (``mem.meas[e]``; the sensor
+    law starts over at this first sample)."""
     prepare_parameters(env.params[e], env.px[e])
     for i in range(N_X):
         env.x[e, i] = env.x0[e, i]
@@ -64,16 +65,11 @@ def env_reset(e, env, law, hw, mem):
         mem.true_speeds[e, i] = 0.0
         env.base[e, i] = 0.0
         env.applied[e, i] = 0.0
-    for i in range(3):
-        mem.angles[e, i] = 0.0
-    mem.position[e, 0] = 0.0
-    mem.position[e, 1] = 0.0
-    mem.meas_ring[e, :, :] = 0.0
     mem.cmd_ring[e, :, :] = 0.0
     mem.clip_ring[e, :] = False
     mem.limited[e] = False
     mem.samples[e] = 0
-    _hw_measure(e, e, env.x[e], mem.zw[e], env.params[e], env.wheels[e], env.x0, hw, mem)
+    _hw_measure(e, e, e, env.x[e], mem.zw[e], env.params[e], env.wheels[e], hw, mem)
 
 
 @njit(**_JIT_ENTRY)
@@ -222,7 +218,7 @@ def env_step(e0, n_sub, h, dt, env, law, hw, mem, dist, lane_scratch):
         for i in range(n_u):
             mem.zw[e, i] = zw[j, i]
         env.t[e] = env.t[e] + dt
-        _hw_measure(e, e, env.x[e], mem.zw[e], env.params[e], env.wheels[e], env.x0, hw, mem)
+        _hw_measure(e, e, e, env.x[e], mem.zw[e], env.params[e], env.wheels[e], hw, mem)
 
 
 @njit(**_JIT_ENTRY)
