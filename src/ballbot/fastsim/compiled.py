@@ -363,11 +363,12 @@ def check_math_mode(math_mode: Any) -> str:
 def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
                raw: RawLaws | None = None, math_mode: str = "exact") -> str:
     """Cache key of the kernel module of ``options``, ``law`` (and the raw path's ``raw``)
-    and ``math_mode``."""
+    and ``math_mode``; the sensor model's block (:func:`sensor_law`) is part of every one."""
+    sens = sensor_law().digest
     if raw is None:
-        return _kernel_key(options, law.name, law.digest, lanes, math_mode)
-    return _kernel_key(options, f"{law.name}+{raw.name}", law.digest + raw.digest, lanes,
-                       math_mode)
+        return _kernel_key(options, law.name, law.digest + sens, lanes, math_mode)
+    return _kernel_key(options, f"{law.name}+{raw.name}", law.digest + raw.digest + sens,
+                       lanes, math_mode)
 
 
 @functools.lru_cache(maxsize=64)  # once per process: the key reads package metadata (slow)
@@ -380,7 +381,7 @@ def _kernel_key(options: ModelOptions, name: str, digest: str, lanes: int,
         "model": "fastsim-threed", "generator_version": GENERATOR_VERSION,
         "model_key": options.key(), "lanes": lanes, "numba": numba.__version__,
         "source_sha256": _generator_digest(), "law": name, "law_sha256": digest,
-        "math_mode": math_mode, "sensors_sha256": sensor_law().digest,
+        "math_mode": math_mode,
     })
 
 
