@@ -259,3 +259,34 @@ def test_a_perturbed_line_of_the_sensor_law_changes_both_loops(plant, tmp_path, 
     np.testing.assert_allclose(fast.inputs, ref.inputs, rtol=0.0, atol=1e-10)
     np.testing.assert_allclose(fast.signals["x_dot_meas"], ref.signals["x_dot_meas"],
                                rtol=0.0, atol=1e-12)
+
+
+def test_a_fresh_process_runs_without_sensors_after_a_run_with_them(plant):
+    # Every kernel module's numba cache index holds the variants with sensors once one ran,
+    # and it names the sensor law's record classes: a fresh process whose first run has no
+    # sensors read that index before any record class existed (AttributeError: no
+    # 'SensorParams' in ballbot.fastsim.layouts); load_kernel makes them first.
+    pytest.importorskip("numba")
+    import os
+    import subprocess
+    import sys
+
+    from ballbot.controllers.registry import make_controller
+    from ballbot.fastsim import simulate_fast
+
+    ctrl = make_controller(PHAM, "lqr", dt=0.01)
+    simulate_fast(plant, ctrl, x0=np.zeros(10), t_final=0.02, sensors=NOISY, seed=1)
+    code = ("import numpy as np\n"
+            "from ballbot.controllers.registry import make_controller\n"
+            "from ballbot.fastsim import simulate_fast\n"
+            "from ballbot.models.threed import Ballbot3D\n"
+            "from ballbot.robotfile import load_robot\n"
+            "robot = load_robot('pham-ball-segway')\n"
+            "r = simulate_fast(Ballbot3D(robot), make_controller(robot, 'lqr', dt=0.01),\n"
+            "                  x0=np.zeros(10), t_final=0.02)\n"
+            "print(r.status)\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "ok"

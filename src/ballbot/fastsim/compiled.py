@@ -443,6 +443,16 @@ def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int,
             + ("" if math_mode == "exact" else f"_{math_mode}"))
 
 
+def _sensor_record_classes() -> None:
+    """Make the sensor law's record classes before a kernel module is loaded: every module's
+    numba cache index may name them (the variants with sensors), and reading the index of a
+    run without sensors needs them to exist (:func:`ballbot.fastsim.layouts.record_class`)."""
+    from ballbot.fastsim.layouts import record_class
+
+    for layout in sensor_law().layouts:
+        record_class(layout)
+
+
 def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
                 raw: RawLaws | None = None, math_mode: str = "exact") -> ModuleType:
     """The kernel module of ``options`` and ``law`` (and the raw path's ``raw``) in
@@ -453,6 +463,7 @@ def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
     key = kernel_key(options, law, lanes, raw, math_mode)
     mod = _KERNELS.get(key)
     if mod is None:
+        _sensor_record_classes()
         # The model modules are loaded before (the law's too: law.source() is read once and
         # kept): codegen's lock is held while generating.
         model = model_module_text(options)
