@@ -209,11 +209,11 @@ def test_kernel_module_holds_the_sensor_law_as_printed(plant):
     lqr = fast_controller(make_controller(PHAM, "lqr", dt=0.01))
     kernel = compiled.load_kernel(plant.options, controller_law(lqr)[0])
     text = open(kernel.__file__, encoding="utf-8").read()
-    printed = law_numba_source(sensing_definition(3), "sensors",
-                               jit_line=compiled._LAW_JIT_LINE,
-                               entry_jit_line=compiled._LAW_ENTRY_JIT_LINE)
+    printed = law_numba_source(sensing_definition(3), "_sensors",
+                               jit_line=compiled._LAW_INTERNAL_JIT_LINE,
+                               entry_jit_line=compiled._LAW_INTERNAL_JIT_LINE)
     assert printed in text
-    assert "sens_step = sensors_step\n" in text and "sens_reset = sensors_reset\n" in text
+    assert "sens_step = _sensors_step\n" in text and "sens_reset = _sensors_reset\n" in text
     hardware = text[text.index("# " + "=" * 74 + " kernel/hardware.py"):
                     text.index("# " + "=" * 74 + " kernel/raw.py")]
     for gone in ("_omega_world", "math.floor", "math.cos", "math.sin"):

@@ -97,6 +97,12 @@ _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
 # law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
 _LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
                         'inline="always")')
+# A law the kernel's own functions call and Python never does (the sensor model): no CPython
+# wrapper, as the template's functions (kernel/common.py), and inlined into its one caller (a
+# call passes its four records by value, ~25 arrays: the loop with sensors was ~8 % slower
+# with the call than with the hand-written measurement before; inlined: within the noise).
+_LAW_INTERNAL_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+                          'no_cpython_wrapper=True, inline="always")')
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 
@@ -181,22 +187,27 @@ def _signals_out_source(layout: Layout, role: str = "law") -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
+def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = False) -> KernelLaw:
     """The kernel's law block of a law definition: its functions printed for the compiled loop.
 
     The printed text does not depend on the sizes of the records (the loops read them from the
     arrays), so one kernel module serves every controller of the law. ``role`` names what the
     loops call: ``<role>_reset``, ``<role>_step``, ``<role>_signals_out`` (``law``: the
-    controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`).
+    controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`;
+    ``sens``: the sensor model, :func:`sensor_law`). ``internal``: the law is called from the
+    kernel's own functions only, so its functions are the template's kind (``kernel/common.py``):
+    printed with a leading underscore, compiled without a CPython wrapper and inlined into
+    their callers.
     """
     from ballbot.law.types import RECORD_TYPES
     from ballbot.targets.numba_source import law_numba_source, printed_name
 
-    prefix = definition.name
+    prefix = ("_" if internal else "") + definition.name
     layouts = (definition.params, definition.state, definition.work, definition.signals)
     origin = ", ".join(m.__name__ for m in definition.modules)
-    functions = law_numba_source(definition, prefix, jit_line=_LAW_JIT_LINE,
-                                 entry_jit_line=_LAW_ENTRY_JIT_LINE)
+    functions = law_numba_source(
+        definition, prefix, jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_JIT_LINE,
+        entry_jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_ENTRY_JIT_LINE)
     src = definition.source
     entries = (definition.reset_name, definition.step_name)
     for name in src.reachable(entries):
@@ -225,10 +236,11 @@ def sensor_law(n_wheels: int = 3, ring_rows: int = 1) -> KernelLaw:
     """The sensor model's block (``sens_reset``, ``sens_step``): the law of
     :func:`ballbot.sensors.sensing_definition`, printed into every kernel module (the hardware
     part calls it). The text is the same for every size; the records of a batch are those of
-    its wheels and longest measurement delay (``ring_rows`` = delay + 1)."""
+    its wheels and longest measurement delay (``ring_rows`` = delay + 1). Only the hardware
+    part calls it: an internal law (:func:`kernel_law`, ``_sensors_*``)."""
     from ballbot.sensors import sensing_definition
 
-    return kernel_law(sensing_definition(int(n_wheels), int(ring_rows)), "sens")
+    return kernel_law(sensing_definition(int(n_wheels), int(ring_rows)), "sens", internal=True)
 
 
 @dataclass(frozen=True, eq=False)
