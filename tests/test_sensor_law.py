@@ -213,14 +213,14 @@ def test_kernel_module_holds_the_sensor_law_as_printed(plant):
                                jit_line=compiled._LAW_INTERNAL_JIT_LINE,
                                entry_jit_line=compiled._LAW_INTERNAL_JIT_LINE)
     assert printed in text
-    assert "sens_step = _sensors_step\n" in text and "sens_reset = _sensors_reset\n" in text
+    assert "_sens_step = _sensors_step\n" in text and "_sens_reset = _sensors_reset\n" in text
     hardware = text[text.index("# " + "=" * 74 + " kernel/hardware.py"):
                     text.index("# " + "=" * 74 + " kernel/raw.py")]
     for gone in ("_omega_world", "math.floor", "math.cos", "math.sin"):
         assert gone not in hardware
     calls = {n.func.id for n in ast.walk(ast.parse(hardware)) if isinstance(n, ast.Call)
              and isinstance(n.func, ast.Name)}
-    assert {"sens_step", "sens_reset"} <= calls
+    assert {"_sens_step", "_sens_reset"} <= calls
 
 
 @pytest.mark.slow  # compiles a kernel module for the changed sensor law (tens of seconds)

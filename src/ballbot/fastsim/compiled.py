@@ -24,7 +24,7 @@ controller law, in this order:
   reading's, printed the same way (``est_*``, ``imu_*``; one kernel module per controller law
   and estimator kind), else stubs of those names that no loop compiles;
 * the sensor model's block (:func:`sensor_law`): the law of :mod:`ballbot.sensors`, printed
-  the same way (``sens_*``) into every module (the hardware part calls it);
+  the same way (``_sens_*``) into every module (the hardware part calls it);
 * the other parts of :mod:`ballbot.fastsim.kernel` (integrators, crossing search, hardware, the
   controller sample, the loops), as they are written.
 
@@ -196,13 +196,14 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
     controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`;
     ``sens``: the sensor model, :func:`sensor_law`). ``internal``: the law is called from the
     kernel's own functions only, so its functions are the template's kind (``kernel/common.py``):
-    printed with a leading underscore, compiled without a CPython wrapper and inlined into
-    their callers.
+    printed with a leading underscore (the names the loops call too: ``_<role>_step``),
+    compiled without a CPython wrapper and inlined into their callers.
     """
     from ballbot.law.types import RECORD_TYPES
     from ballbot.targets.numba_source import law_numba_source, printed_name
 
     prefix = ("_" if internal else "") + definition.name
+    alias = ("_" if internal else "") + role
     layouts = (definition.params, definition.state, definition.work, definition.signals)
     origin = ", ".join(m.__name__ for m in definition.modules)
     functions = law_numba_source(
@@ -220,8 +221,8 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
         f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"
         + _record_fields(layouts) + "\n\n"
         + functions + "\n\n"
-        + f"{role}_reset = {printed_name(prefix, definition.reset_name)}\n"
-        + f"{role}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
+        + f"{alias}_reset = {printed_name(prefix, definition.reset_name)}\n"
+        + f"{alias}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
         + _signals_out_source(definition.signals, role)
     )
     digest = hashlib.sha256(text.encode()).hexdigest()
@@ -233,7 +234,7 @@ _ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading", "sens":
 
 @functools.lru_cache(maxsize=16)
 def sensor_law(n_wheels: int = 3, ring_rows: int = 1) -> KernelLaw:
-    """The sensor model's block (``sens_reset``, ``sens_step``): the law of
+    """The sensor model's block (``_sens_reset``, ``_sens_step``): the law of
     :func:`ballbot.sensors.sensing_definition`, printed into every kernel module (the hardware
     part calls it). The text is the same for every size; the records of a batch are those of
     its wheels and longest measurement delay (``ring_rows`` = delay + 1). Only the hardware

@@ -5,7 +5,7 @@ Not an estimator of the raw path: like the raw reading (:mod:`.reading`) it live
 kinematics it shares (:mod:`.kinematics`). It is the one definition of the sensor model, run
 by the reference loop through its Python target (:class:`ballbot.sensors.SensorSuite`) and
 printed into the compiled loop (:mod:`ballbot.fastsim`, ``kernel/hardware.py`` calls
-``sens_reset`` / ``sens_step``) by :mod:`ballbot.targets.numba_source`; the definition
+``_sens_reset`` / ``_sens_step``) by :mod:`ballbot.targets.numba_source`; the definition
 (records, ports) is :func:`ballbot.sensors.sensing_definition`. The equations are
 :mod:`ballbot.sensors`' module docstring (``docs/sensors-actuators.md``), in this order:
 

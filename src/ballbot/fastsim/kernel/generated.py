@@ -128,13 +128,13 @@ def imu_step(params, state, work, y, r, u, signals, row):
 
 
 @njit
-def sens_reset(params, state, row):
+def _sens_reset(params, state, row):
     """The sensor law's ``reset`` (the next sample is the run's first)."""
     raise NotImplementedError
 
 
 @njit
-def sens_step(params, state, work, y, r, u, signals, row):
+def _sens_step(params, state, work, y, r, u, signals, row):
     """The sensor law's ``step``: y = [x, wheel angles, true wheel speeds], r = the 6 draws,
     u = what the controller receives."""
     raise NotImplementedError

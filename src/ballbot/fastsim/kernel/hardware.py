@@ -2,7 +2,7 @@
 
 The effects of :func:`ballbot.simulation.simulate` (its _Hardware) that the compiled loop has:
 wheel angles integrated with the plant, the sensor model and the computation delay. The sensor
-model is the law of :func:`ballbot.sensors.sensing_definition` (``sens_reset``, ``sens_step``,
+model is the law of :func:`ballbot.sensors.sensing_definition` (``_sens_reset``, ``_sens_step``,
 printed from its one definition, the law :class:`ballbot.sensors.SensorSuite` runs): here only
 its plumbing (the lane's measurement input, the sample's pre-drawn noise, the law's row).
 :mod:`ballbot.fastsim.sensors` fills the per-run tables (a Hardware of
@@ -19,10 +19,10 @@ from ballbot.fastsim.kernel.generated import (
     N_Q,
     N_X,
     N_Y,
+    _sens_reset,
+    _sens_step,
     drive_jacobian,
     drive_lanes,
-    sens_reset,
-    sens_step,
 )
 from ballbot.fastsim.layouts import LaneMemory
 
@@ -163,7 +163,7 @@ def _hw_measure(j, r, row, x1, wa, p1, wt1, hw, mem):
         return
     law = hw.sens
     if k == 0:
-        sens_reset(law.params, law.state, row)
+        _sens_reset(law.params, law.state, row)
     n_u = wa.shape[0]
     y = mem.sens_y[j]
     for i in range(N_X):
@@ -174,7 +174,7 @@ def _hw_measure(j, r, row, x1, wa, p1, wt1, hw, mem):
     # the noise table has one row of zeros when no run is noisy (a sample beyond the table
     # reads its last row rather than past its end)
     z = hw.noise[r, min(k, hw.noise.shape[1] - 1)]
-    sens_step(law.params, law.state, law.work, y, z, meas, law.signals, row)
+    _sens_step(law.params, law.state, law.work, y, z, meas, law.signals, row)
     for i in range(n_u):
         mem.encoder[j, i] = law.signals.encoder[row, i]
         mem.speeds[j, i] = law.signals.speeds[row, i]
