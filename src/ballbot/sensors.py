@@ -48,6 +48,12 @@ Estimator (one call per controller sample t_k, period dt)
   simulator's position.
 * Delay: ``delay_steps = d`` hands the controller the measurement taken d samples earlier (the
   first measurement until d samples have passed).
+
+These equations, in this order, are one law in the law subset
+(:mod:`ballbot.estimators.laws.sensing`; records and ports: :func:`sensing_definition`):
+:class:`SensorSuite` steps its Python target and the compiled loop (:mod:`ballbot.fastsim`)
+prints it, so neither writes the model itself. The noise enters as the sample's standard normal
+draws (:func:`noise_draws`), scaled by the law.
 """
 
 from __future__ import annotations
