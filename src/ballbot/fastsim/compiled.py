@@ -23,10 +23,12 @@ controller law, in this order:
 * the raw path's block (:func:`raw_laws`): with raw sensors, the estimator's law and the raw
   reading's, printed the same way (``est_*``, ``imu_*``; one kernel module per controller law
   and estimator kind), else stubs of those names that no loop compiles;
+* the sensor model's block (:func:`sensor_law`): the law of :mod:`ballbot.sensors`, printed
+  the same way (``_sens_*``) into every module (the hardware part calls it);
 * the other parts of :mod:`ballbot.fastsim.kernel` (integrators, crossing search, hardware, the
   controller sample, the loops), as they are written.
 
-The text is cached in the model cache directory under a key of the model's own key, the law's
+The text is cached in the model cache directory under a key of the model's own key, the laws'
 printed text, this generator and the template files (:func:`kernel_key`); numba caches the
 compiled functions next to it. The loops' arguments are the named layouts of
 :mod:`ballbot.fastsim.layouts`.
@@ -96,6 +98,12 @@ _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
 # law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
 _LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
                         'inline="always")')
+# A law the kernel's own functions call and Python never does (the sensor model): no CPython
+# wrapper, as the template's functions (kernel/common.py), and inlined into its one caller (a
+# call passes its four records by value, ~25 arrays: the loop with sensors was ~8 % slower
+# with the call than with the hand-written measurement before; inlined: within the noise).
+_LAW_INTERNAL_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+                          'no_cpython_wrapper=True, inline="always")')
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 
@@ -180,22 +188,28 @@ def _signals_out_source(layout: Layout, role: str = "law") -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
+def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = False) -> KernelLaw:
     """The kernel's law block of a law definition: its functions printed for the compiled loop.
 
     The printed text does not depend on the sizes of the records (the loops read them from the
     arrays), so one kernel module serves every controller of the law. ``role`` names what the
     loops call: ``<role>_reset``, ``<role>_step``, ``<role>_signals_out`` (``law``: the
-    controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`).
+    controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`;
+    ``sens``: the sensor model, :func:`sensor_law`). ``internal``: the law is called from the
+    kernel's own functions only, so its functions are the template's kind (``kernel/common.py``):
+    printed with a leading underscore (the names the loops call too: ``_<role>_step``),
+    compiled without a CPython wrapper and inlined into their callers.
     """
     from ballbot.law.types import RECORD_TYPES
     from ballbot.targets.numba_source import law_numba_source, printed_name
 
-    prefix = definition.name
+    prefix = ("_" if internal else "") + definition.name
+    alias = ("_" if internal else "") + role
     layouts = (definition.params, definition.state, definition.work, definition.signals)
     origin = ", ".join(m.__name__ for m in definition.modules)
-    functions = law_numba_source(definition, prefix, jit_line=_LAW_JIT_LINE,
-                                 entry_jit_line=_LAW_ENTRY_JIT_LINE)
+    functions = law_numba_source(
+        definition, prefix, jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_JIT_LINE,
+        entry_jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_ENTRY_JIT_LINE)
     src = definition.source
     entries = (definition.reset_name, definition.step_name)
     for name in src.reachable(entries):
@@ -208,15 +222,27 @@ def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
         f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"
         + _record_fields(layouts) + "\n\n"
         + functions + "\n\n"
-        + f"{role}_reset = {printed_name(prefix, definition.reset_name)}\n"
-        + f"{role}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
+        + f"{alias}_reset = {printed_name(prefix, definition.reset_name)}\n"
+        + f"{alias}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
         + _signals_out_source(definition.signals, role)
     )
     digest = hashlib.sha256(text.encode()).hexdigest()
     return KernelLaw(definition.name, digest, lambda: text, *layouts)
 
 
-_ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading"}
+_ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading", "sens": "sensor model"}
+
+
+@functools.lru_cache(maxsize=16)
+def sensor_law(n_wheels: int = 3, ring_rows: int = 1) -> KernelLaw:
+    """The sensor model's block (``_sens_reset``, ``_sens_step``): the law of
+    :func:`ballbot.sensors.sensing_definition`, printed into every kernel module (the hardware
+    part calls it). The text is the same for every size; the records of a batch are those of
+    its wheels and longest measurement delay (``ring_rows`` = delay + 1). Only the hardware
+    part calls it: an internal law (:func:`kernel_law`, ``_sensors_*``)."""
+    from ballbot.sensors import sensing_definition
+
+    return kernel_law(sensing_definition(int(n_wheels), int(ring_rows)), "sens", internal=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -351,11 +377,12 @@ def check_math_mode(math_mode: Any) -> str:
 def kernel_key(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
                raw: RawLaws | None = None, math_mode: str = "exact") -> str:
     """Cache key of the kernel module of ``options``, ``law`` (and the raw path's ``raw``)
-    and ``math_mode``."""
+    and ``math_mode``; the sensor model's block (:func:`sensor_law`) is part of every one."""
+    sens = sensor_law().digest
     if raw is None:
-        return _kernel_key(options, law.name, law.digest, lanes, math_mode)
-    return _kernel_key(options, f"{law.name}+{raw.name}", law.digest + raw.digest, lanes,
-                       math_mode)
+        return _kernel_key(options, law.name, law.digest + sens, lanes, math_mode)
+    return _kernel_key(options, f"{law.name}+{raw.name}", law.digest + raw.digest + sens,
+                       lanes, math_mode)
 
 
 @functools.lru_cache(maxsize=64)  # once per process: the key reads package metadata (slow)
@@ -416,7 +443,8 @@ def kernel_source(options: ModelOptions, law: KernelLaw, key: str | None = None,
     )
     # the first part (compile options, small pieces) before the printed blocks, which use it
     return "\n\n".join([header, parts[0], model_block(options, lanes, model, math_mode),
-                        law.source(), _NO_RAW if raw is None else raw.source(), *parts[1:]])
+                        law.source(), _NO_RAW if raw is None else raw.source(),
+                        sensor_law().source(), *parts[1:]])
 
 
 _KERNELS: dict[str, ModuleType] = {}
@@ -430,6 +458,16 @@ def _kernel_prefix(options: ModelOptions, law: KernelLaw, lanes: int,
             + ("" if math_mode == "exact" else f"_{math_mode}"))
 
 
+def _sensor_record_classes() -> None:
+    """Make the sensor law's record classes before a kernel module is loaded: every module's
+    numba cache index may name them (the variants with sensors), and reading the index of a
+    run without sensors needs them to exist (:func:`ballbot.fastsim.layouts.record_class`)."""
+    from ballbot.fastsim.layouts import record_class
+
+    for layout in sensor_law().layouts:
+        record_class(layout)
+
+
 def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
                 raw: RawLaws | None = None, math_mode: str = "exact") -> ModuleType:
     """The kernel module of ``options`` and ``law`` (and the raw path's ``raw``) in
@@ -440,6 +478,7 @@ def load_kernel(options: ModelOptions, law: KernelLaw, lanes: int = LANES,
     key = kernel_key(options, law, lanes, raw, math_mode)
     mod = _KERNELS.get(key)
     if mod is None:
+        _sensor_record_classes()
         # The model modules are loaded before (the law's too: law.source() is read once and
         # kept): codegen's lock is held while generating.
         model = model_module_text(options)

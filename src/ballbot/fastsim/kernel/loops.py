@@ -165,8 +165,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
                            reading[j], est[j])
                 nimu[j] += 1
             if hw is not None and aug[j]:
-                _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
-                            hw, mem)
+                _hw_measure(j, r, row0 + j, xs[j], mem.zw[j], plant.params[r],
+                            plant.wheels[r], hw, mem)
                 if raw is not None:
                     for i in range(N_Y):
                         mem.meas[j, i] = est[j, i]
@@ -202,8 +202,8 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
                            reading[j], est[j])
                 nimu[j] += 1
             if hw is not None and aug[j]:
-                _hw_measure(j, r, xs[j], mem.zw[j], plant.params[r], plant.wheels[r], plant.x0,
-                            hw, mem)
+                _hw_measure(j, r, row0 + j, xs[j], mem.zw[j], plant.params[r],
+                            plant.wheels[r], hw, mem)
                 if raw is not None:
                     for i in range(N_Y):
                         mem.meas[j, i] = est[j, i]
@@ -486,7 +486,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
                         xdot, reading, est)
             nimu += 1
         if hw is not None and aug:
-            _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            _hw_measure(0, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
             if raw is not None:
                 for i in range(N_Y):
                     mem.meas[0, i] = est[i]
@@ -519,7 +519,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
                         xdot, reading, est)
             nimu += 1
         if hw is not None and aug:
-            _hw_measure(0, r, y, zw, plant.params[r], plant.wheels[r], plant.x0, hw, mem)
+            _hw_measure(0, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
             if raw is not None:
                 for i in range(N_Y):
                     mem.meas[0, i] = est[i]
