@@ -126,19 +126,15 @@ def test_kernel_module_runs_the_law_printed_from_its_definition(pham_plant, pham
 
 def test_kernel_functions_without_a_python_wrapper_are_the_templates_own(pham_plant, pham):
     """numba crashes the interpreter when a function compiled without its CPython wrapper is
-    called from Python: only the template's internal functions (leading underscore) and the
-    printed laws' functions (their wrapper unboxed every array of the records: half of the
-    law's first compile) go without; the loops, the model's functions and the laws' ``_py``
-    entries can be called."""
+    called from Python: only the template's internal functions (leading underscore) go without;
+    the loops, the model's and the law's functions can be called."""
     from numba.core.registry import CPUDispatcher
 
     kernel = _lti_kernel(pham_plant.options, make_controller(pham, "lqr", dt=0.01))[0]
     dispatchers = {k: v for k, v in vars(kernel).items() if isinstance(v, CPUDispatcher)}
     bare = {k for k, v in dispatchers.items() if v.targetoptions.get("no_cpython_wrapper")}
-    law = ("lti_", "law_", "est_", "imu_")
-    assert bare and all(k.startswith(("_", *law)) and not k.endswith("_py") for k in bare)
-    assert {"law_step", "law_reset", "law_signals_out", "lti_step"} <= bare
-    assert {"run_block_rk4", "run_one_rk45", "law_step_py", "law_reset_py", "rhs_one",
+    assert bare and all(k.startswith("_") for k in bare)
+    assert {"run_block_rk4", "run_one_rk45", "law_step", "law_signals_out", "rhs_one",
             "rhs_lanes"} <= set(dispatchers) - bare
 
 
