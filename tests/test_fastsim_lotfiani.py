@@ -76,7 +76,7 @@ def test_compiled_step_equals_python_step(cmu, law, uncertain):
     """
     ctrl = _controller(cmu, law, limit=math.inf, uncertain=uncertain)
     kernel, rec = _kernel(cmu, ctrl)
-    kernel.law_reset_py(rec.params, rec.state, 0)
+    kernel.law_reset(rec.params, rec.state, 0)
     rng = np.random.default_rng(7)
     u = np.empty(2)
     worst = 0.0
@@ -86,7 +86,7 @@ def test_compiled_step_equals_python_step(cmu, law, uncertain):
                               velocity=rng.normal(size=2) * 0.5)
         r = np.array([*ref.position, *ref.velocity, 0.0, 0.0])
         expected = ctrl.step(0.0, y, ref)
-        kernel.law_step_py(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
+        kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
         scale = np.max(np.abs(expected))
         worst = max(worst, float(np.max(np.abs(u - expected)) / scale))
     assert worst < 1e-10
@@ -98,7 +98,7 @@ def test_compiled_step_clips_to_the_controller_limit(cmu):
     y = np.zeros(10)
     y[2] = 0.2
     u = np.empty(2)
-    kernel.law_step_py(rec.params, rec.state, rec.work, y, np.zeros(6), u, rec.signals, 0)
+    kernel.law_step(rec.params, rec.state, rec.work, y, np.zeros(6), u, rec.signals, 0)
     expected = ctrl.step(0.0, y, ReferenceSample())
     demand = rec.signals.demand[0]  # the torques before the clip
     assert np.max(np.abs(demand)) > 0.5

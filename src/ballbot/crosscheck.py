@@ -291,14 +291,14 @@ def _compiled_loop(form: Any, options: Any) -> _Loop:
     # One sample on scratch records now, so that the JIT compile (or the load of numba's
     # cache) is not timed as part of the first sample.
     scratch = law_records(kernel, law, [params])
-    kernel.law_reset_py(scratch.params, scratch.state, 0)
-    kernel.law_step_py(scratch.params, scratch.state, scratch.work, np.zeros(definition.n_y),
+    kernel.law_reset(scratch.params, scratch.state, 0)
+    kernel.law_step(scratch.params, scratch.state, scratch.work, np.zeros(definition.n_y),
                     np.zeros(definition.n_r), u.copy(), scratch.signals, 0)
     rec = law_records(kernel, law, [params])
-    kernel.law_reset_py(rec.params, rec.state, 0)
+    kernel.law_reset(rec.params, rec.state, 0)
 
     def step(t: float, y: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        kernel.law_step_py(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
+        kernel.law_step(rec.params, rec.state, rec.work, y, r, u, rec.signals, 0)
         return u.copy(), u.copy()
 
     return _Loop(step, f"{form.name} (compiled)")

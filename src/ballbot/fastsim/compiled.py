@@ -88,19 +88,14 @@ _KERNEL_DIR = _HERE / "kernel"
 # What the printed text depends on besides the model and the law: part of the kernel key.
 _SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecmath.py",
             "irprint.py")
-# The law's functions allocate nothing (the law subset): no reference counting. They have no
-# CPython wrapper: the loops call them from compiled code, and a wrapper unboxes every array of
-# the four records, which was half of the first compile of the printed LTI law (lti_step 3.9 s
-# with its wrapper, 1.9 s without; lti_reset 0.59 s, 0.13 s). Such a function cannot be called
-# from Python (numba crashes the interpreter): Python calls ``<role>_reset_py`` and
-# ``<role>_step_py`` (:func:`_python_entries_source`), compiled only when called.
-_LAW_PY_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
-_LAW_JIT_LINE = _LAW_PY_JIT_LINE[:-1] + ", no_cpython_wrapper=True)"
+# The law's functions allocate nothing (the law subset): no reference counting.
+_LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
 # A helper that takes a record is inlined into its caller (numba's own inlining, before typing):
 # a call passes a record as all its arrays, hundreds of words, which made Lotfiani's printed
 # law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
-_LAW_INLINE_JIT_LINE = _LAW_JIT_LINE[:-1] + ', inline="always")'
+_LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+                        'inline="always")')
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 
@@ -184,17 +179,6 @@ def _signals_out_source(layout: Layout, role: str = "law") -> str:
     return "\n".join(lines) + "\n"
 
 
-def _python_entries_source(role: str) -> str:
-    """``<role>_reset_py`` and ``<role>_step_py``: the law's entries callable from Python (tests,
-    the cross-check); the loops' ``<role>_reset`` and ``<role>_step`` have no CPython wrapper."""
-    calls = ((f"{role}_reset", "params, state, row"),
-             (f"{role}_step", "params, state, work, y, r, u, signals, row"))
-    return "\n\n".join(
-        f"{_LAW_PY_JIT_LINE}\ndef {name}_py({args}):\n"
-        f'    """``{name}``, callable from Python."""\n    {name}({args})\n'
-        for name, args in calls)
-
-
 @functools.lru_cache(maxsize=64)
 def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
     """The kernel's law block of a law definition: its functions printed for the compiled loop.
@@ -226,8 +210,7 @@ def kernel_law(definition: LawDefinition, role: str = "law") -> KernelLaw:
         + functions + "\n\n"
         + f"{role}_reset = {printed_name(prefix, definition.reset_name)}\n"
         + f"{role}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
-        + _signals_out_source(definition.signals, role) + "\n\n"
-        + _python_entries_source(role)
+        + _signals_out_source(definition.signals, role)
     )
     digest = hashlib.sha256(text.encode()).hexdigest()
     return KernelLaw(definition.name, digest, lambda: text, *layouts)

@@ -10,8 +10,7 @@ structure and one controller law, before the template files.
   ``external_jacobians``, ``drive_jacobian`` and ``drive_lanes`` (its ``LANES`` version);
 * the law block (:mod:`ballbot.targets.numba_source`): the controller's law printed from its one
   definition, its records' fields, and the names the loops call, ``law_reset``, ``law_step`` and
-  ``law_signals_out`` (without a CPython wrapper: Python calls ``law_reset_py`` and
-  ``law_step_py``);
+  ``law_signals_out``;
 * the raw path's block: the estimator's law (``est_reset``, ``est_step``, ``est_signals_out``)
   and the raw reading's (``imu_reset``, ``imu_step``), printed the same way, or stubs of these
   names in a kernel without a raw path (the loops then never compile a call of them).
