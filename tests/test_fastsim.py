@@ -417,6 +417,36 @@ def test_non_finite_is_diverged_and_bad_torques_failed(pham, pham_plant):
     assert "non-finite torques" in res.reason
 
 
+def test_block_stops_lanes_as_lone_runs_do(pham, pham_plant):
+    """One block of 16 lanes in which lanes fall at t = 0, fall mid-run and diverge at their
+    first step while the others balance: each lane stops as its lone run does (the block's
+    checks are vectorised across lanes, the lone run's are not), bitwise, and a diverged lane
+    keeps its last finite state (here x0: its first step overflows)."""
+    ctrl = make_controller(pham, "none", dt=0.015)  # no torque: a tilted lane falls
+    rng = np.random.default_rng(11)
+    x0 = np.zeros((16, 10))
+    x0[:12, 2:4] = np.radians(rng.uniform(-25.0, 25.0, (12, 2)))
+    x0[:, 4] = rng.uniform(-3.0, 3.0, 16)  # lanes 12-15 upright: they stay up
+    x0[1, 2] = math.radians(40.0)  # beyond the fall tilt at t = 0
+    x0[6, 7] = 1e170  # finite, but its squares overflow: diverges at its first step
+    x0[9, 5] = 1e160
+    kw = dict(t_final=2.0, fall_tilt=math.radians(30.0))
+    block = simulate_batch(pham_plant, ctrl, x0=x0, parallel=False, **kw)
+    names = block.status_names.tolist()
+    assert names[1] == "fell" and block.t_end[1] == 0.0
+    assert names[6] == names[9] == "diverged"
+    assert block.t_end[6] == block.t_end[9] == 0.0
+    np.testing.assert_array_equal(block.x_end[[6, 9]], x0[[6, 9]])
+    mid = [i for i in range(16) if names[i] == "fell" and block.t_end[i] > 0.0]
+    assert len(mid) >= 8 and len(set(block.t_end[mid])) == len(mid)  # falls at their own times
+    assert names[12:] == ["ok"] * 4
+    for i in range(16):
+        lone = simulate_fast(pham_plant, ctrl, x0=x0[i], **kw)
+        assert lone.status == names[i], i
+        assert lone.t_end == block.t_end[i], i
+        np.testing.assert_array_equal(lone.states[-1], block.x_end[i])
+
+
 # --------------------------------------------------------------------------- batch
 def test_batch_equals_single_runs_bitwise(rough_pham):
     """Blocks (vectorised lanes, padded) and lone runs give exactly the single-run numbers."""
