@@ -125,6 +125,10 @@ def test_seeded_and_reproducible():
     ("balance", dict(residual=True, episode_seconds=0.3)),
     ("velocity", dict(randomization="pham-robustness", robot=None, episode_seconds=0.45,
                       privileged=True)),
+    # fast math mode: the block's wheel speeds read rhs_lanes' sines, a lone lane's call
+    # vecmath's scalar functions (the encoders integrate them): the same numbers
+    pytest.param("balance", dict(residual=True, episode_seconds=0.3, math_mode="fast"),
+                 marks=pytest.mark.slow, id="balance-fast-math"),  # its own kernel: 30 s cold
 ])
 def test_vector_env_equals_single_envs(task, options):
     # 20 envs: one vectorised block of 16 lanes and 4 lone lanes; episodes short enough that
