@@ -91,18 +91,18 @@ _KERNEL_DIR = _HERE / "kernel"
 _SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecmath.py",
             "irprint.py")
 # The law's functions allocate nothing (the law subset): no reference counting.
-_LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False)'
+_LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True)'
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
 # A helper that takes a record is inlined into its caller (numba's own inlining, before typing):
 # a call passes a record as all its arrays, hundreds of words, which made Lotfiani's printed
 # law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
-_LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+_LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True, '
                         'inline="always")')
 # A law the kernel's own functions call and Python never does (the sensor model): no CPython
 # wrapper, as the template's functions (kernel/common.py), and inlined into its one caller (a
 # call passes its four records by value, ~25 arrays: the loop with sensors was ~8 % slower
 # with the call than with the hand-written measurement before; inlined: within the noise).
-_LAW_INTERNAL_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, '
+_LAW_INTERNAL_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True, '
                           'no_cpython_wrapper=True, inline="always")')
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 

@@ -53,7 +53,7 @@ if TYPE_CHECKING:
 _ARRAYS = ("x", "T", "Q", "p")
 _LANE_CALLS = ("sin", "cos")      # arguments must be inputs: evaluated first, per lane
 _SCALAR_CALLS = ("tanh", "tan")   # any argument: evaluated per lane between two vector loops
-JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True)'
+JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, no_cfunc_wrapper=True)'
 """The decorator line of the printed model functions."""
 _JIT_LINE = JIT_LINE
 _MATH_NAMES = {"sin", "cos", "tan", "tanh", "sqrt"}

@@ -51,7 +51,7 @@ from numba.extending import intrinsic
 
 # error_model="numpy": no zero-division check (it would stop the vectoriser); no division here
 # can be by zero (e + 2 >= 2).
-_JIT = dict(cache=True, error_model="numpy", nogil=True)
+_JIT = dict(cache=True, error_model="numpy", nogil=True, no_cfunc_wrapper=True)
 
 TANH_ULPS = 5
 """Largest difference of :func:`tanh_fast` from libm's ``tanh`` [ulp] (module docstring)."""

@@ -20,7 +20,7 @@ from ballbot.fastsim.kernel.generated import N_Q, external_jacobians, rhs_one
 # (a named tuple of arrays: dozens of calls), which took about 12 % of the first compile. Such a
 # function cannot be called from Python (numba crashes the interpreter): call the entry points
 # (``_JIT_ENTRY``: the loops) and the printed model and law functions, which keep theirs.
-_JIT_ENTRY = dict(cache=True, error_model="numpy", nogil=True)
+_JIT_ENTRY = dict(cache=True, error_model="numpy", nogil=True, no_cfunc_wrapper=True)
 _JIT = dict(_JIT_ENTRY, no_cpython_wrapper=True)
 # For leaf functions that only read and write the arrays they are given and allocate nothing:
 # no reference counting. numba otherwise increments and decrements (atomically) the count of
