@@ -58,6 +58,8 @@ from ballbot.fastsim.layouts import (
     Rk45,
     Runs,
     block_work,
+    lane_memory,
+    raw_work,
     rk45_arrays,
 )
 from ballbot.fastsim.linear_controller import LinearController, to_linear_controller
@@ -476,6 +478,15 @@ def _reference_samples(reference: Any, times: np.ndarray) -> np.ndarray:
     return np.array([reference_vector(reference.sample(float(t))) for t in times])
 
 
+def _lane_memory(kernel: Any, tables: Any, runs: np.ndarray, n_x: int, n_u: int) -> Any:
+    """The hardware's lane memory of a block whose lanes run ``runs`` (None without hardware):
+    its command ring holds the longest computation delay of those runs."""
+    if tables is None:
+        return None
+    delay = int(tables.flags[runs, kernel.H_CDELAY].max())
+    return lane_memory(len(runs), n_u, n_x, kernel.N_Y, delay)
+
+
 def default_threads() -> int:
     """Worker threads of a parallel batch: the cores this process may use."""
     try:
@@ -749,8 +760,11 @@ def simulate_batch(
         def run_task(b: int) -> None:
             # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
             scratch = np.empty(n_scratch) if tl[b] > 1 else None
-            work = block_work(LANES if tl[b] > 1 else 1, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q,
-                              0 if dist is None else dist.start.shape[1])
+            n_l = LANES if tl[b] > 1 else 1
+            work = block_work(n_l, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q,
+                              0 if dist is None else dist.start.shape[1],
+                              _lane_memory(kernel, tables, runs_arr[b, :n_l], n_x, wt.shape[2]),
+                              None if raw is None else raw_work(n_l, wt.shape[2], n_x))
             kernel.run_block_rk4(runs_arr[b], int(row0[b]), int(i0[b]), int(i1[b]), scratch,
                                  work, grid, plant_runs, dist, law_rec, out, rec, tables,
                                  raw_tab)
@@ -764,7 +778,9 @@ def simulate_batch(
             aug = tables is not None and tables.flags[r, kernel.H_AUG] != 0  # wheel angles
             arrays = rk45_arrays(n_x + n_u if aug else n_x, n_u,
                                  kernel.N_PX + (3 * n_u if aug else 0), kernel.N_Q,
-                                 0 if dist is None else dist.start.shape[1])
+                                 0 if dist is None else dist.start.shape[1],
+                                 _lane_memory(kernel, tables, runs_arr[b, :1], n_x, n_u),
+                                 None if raw is None else raw_work(1, n_u, n_x))
             kernel.run_one_rk45(r, int(row0[b]), int(i0[b]), int(i1[b]), tol, arrays, grid,
                                 plant_runs, dist, law_rec, out, rec, tables, raw_tab)
 

@@ -90,20 +90,21 @@ _KERNEL_DIR = _HERE / "kernel"
 # What the printed text depends on besides the model and the law: part of the kernel key.
 _SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecmath.py",
             "irprint.py")
-# The law's functions allocate nothing (the law subset): no reference counting.
-_LAW_JIT_LINE = '@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True)'
+# The law's functions allocate nothing (the law subset): no reference counting; and no cfunc
+# wrapper (numba makes one per function for first-class function values, which nothing here
+# uses: ~1 s of a first compile, with the template's and the model's functions).
+_LAW_JIT = 'cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True'
+_LAW_JIT_LINE = f"@njit({_LAW_JIT})"
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
 # A helper that takes a record is inlined into its caller (numba's own inlining, before typing):
 # a call passes a record as all its arrays, hundreds of words, which made Lotfiani's printed
 # law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
-_LAW_INLINE_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True, '
-                        'inline="always")')
+_LAW_INLINE_JIT_LINE = f'@njit({_LAW_JIT}, inline="always")'
 # A law the kernel's own functions call and Python never does (the sensor model): no CPython
 # wrapper, as the template's functions (kernel/common.py), and inlined into its one caller (a
 # call passes its four records by value, ~25 arrays: the loop with sensors was ~8 % slower
 # with the call than with the hand-written measurement before; inlined: within the noise).
-_LAW_INTERNAL_JIT_LINE = ('@njit(cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True, '
-                          'no_cpython_wrapper=True, inline="always")')
+_LAW_INTERNAL_JIT_LINE = f'@njit({_LAW_JIT}, no_cpython_wrapper=True, inline="always")'
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 

@@ -82,12 +82,45 @@ the derivative and the crossing search (None where no run of the batch has distu
 LaneMemory = namedtuple("LaneMemory", [
     "zw", "zwn", "wk", "encoder", "speeds", "true_speeds", "sens_y", "meas", "cmd_ring",
     "clip_ring", "limited", "samples"])
-"""Built in the kernel: per lane, the wheel angles now and after the step ``zw``, ``zwn``, the
-wheel speeds at the four RK4 stages ``wk``, the last sample's encoder readings and wheel-speed
-estimates (``encoder``, ``speeds``: the sensor law's signals, kept for the recorded rows), the
-true wheel speeds at the last sample, the sensor law's measurement input ``sens_y`` (scratch),
-what the controller received ``meas``, the last commands ``cmd_ring`` and their clip flags
-``clip_ring``, the clip flag of the command held (``limited``) and the samples taken."""
+"""Per lane of the hardware's loops, made by :func:`lane_memory`: the wheel angles now and
+after the step ``zw``, ``zwn``, the wheel speeds at the four RK4 stages ``wk``, the last
+sample's encoder readings and wheel-speed estimates (``encoder``, ``speeds``: the sensor law's
+signals, kept for the recorded rows), the true wheel speeds at the last sample, the sensor
+law's measurement input ``sens_y`` (scratch), what the controller received ``meas``, the last
+commands ``cmd_ring`` and their clip flags ``clip_ring``, the clip flag of the command held
+(``limited``) and the samples taken."""
+
+
+def lane_memory(lanes: int, n_u: int, n_x: int, n_y: int, delay: int) -> Any:
+    """A :data:`LaneMemory` of zeros for ``lanes`` lanes whose command ring holds ``delay``
+    samples of computation delay (the longest of the lanes' runs)."""
+    import numpy as np
+
+    n = lanes
+    return LaneMemory(
+        zw=np.zeros((n, n_u)), zwn=np.zeros((n, n_u)), wk=np.zeros((4, n, n_u)),
+        encoder=np.zeros((n, n_u)), speeds=np.zeros((n, n_u)), true_speeds=np.zeros((n, n_u)),
+        sens_y=np.zeros((n, n_x + 2 * n_u)), meas=np.zeros((n, n_y)),
+        cmd_ring=np.zeros((n, delay + 1, n_u)),
+        clip_ring=np.zeros((n, delay + 1), dtype=np.bool_),
+        limited=np.zeros(n, dtype=np.bool_), samples=np.zeros(n, dtype=np.int64))
+
+
+RawWork = namedtuple("RawWork", ["reading", "est", "yin", "xdot", "x1", "nimu"])
+"""Per lane of the raw path's loops, made by :func:`raw_work`: the latest raw reading
+``reading`` (lanes, 6 + n_u) and estimate ``est`` (lanes, n_x), the estimator's input ``yin``
+(2 n_x + n_u) and the state derivative ``xdot`` (n_x) (scratch), one rollout's state ``x1``
+(n_x) and the IMU samples taken ``nimu`` (lanes,)."""
+
+
+def raw_work(lanes: int, n_u: int, n_x: int) -> Any:
+    """A :data:`RawWork` of zeros for ``lanes`` lanes."""
+    import numpy as np
+
+    return RawWork(reading=np.zeros((lanes, 6 + n_u)), est=np.zeros((lanes, n_x)),
+                   yin=np.zeros(2 * n_x + n_u), xdot=np.zeros(n_x), x1=np.zeros(n_x),
+                   nimu=np.zeros(lanes, dtype=np.int64))
+
 
 StepContext = namedtuple("StepContext", ["x", "T", "p", "q", "active", "cos_fall", "scratch"])
 """Built in the kernel: the integrator step a fall crossing is searched in. ``x`` the state at the
@@ -103,7 +136,7 @@ derivative at the step's start), the new state, scratch, the step for the dense 
 BlockWork = namedtuple("BlockWork", [
     "x", "xn", "xt", "ks", "p", "T", "Q", "xs", "u_ctl", "u_app", "alive", "status", "t_end",
     "cmin", "tbound", "pxl", "umax", "nsteps", "nrows", "last_t", "act", "lane_dist", "x1",
-    "q1", "t1", "scratch", "jac", "aug"])
+    "q1", "t1", "scratch", "jac", "aug", "mem", "raw"])
 """The RK4 block's work arrays (``run_block_rk4``), made by :func:`block_work` on the Python
 side: allocated in compiled code, NumPy's allocation overloads took about 1.2 s of the first
 compile. Lane-minor block vectors (``L`` lanes): the state now, after the step and at a stage
@@ -115,11 +148,15 @@ compile. Lane-minor block vectors (``L`` lanes): the state now, after the step a
 last recorded time ``last_t``, the active disturbances ``act`` (L, max(D, 1)) and
 ``lane_dist`` (bool), whether it integrates wheel angles ``aug`` (bool); one rollout's
 scratch ``x1`` (n_x), ``q1`` (N_Q), ``t1`` (3), the crossing search's ``scratch`` (6, n_x) and
-the block's drive Jacobians ``jac`` (3 N_Q L). All zeros at the start."""
+the block's drive Jacobians ``jac`` (3 N_Q L); the hardware's ``mem`` (a :data:`LaneMemory`,
+or None: no run has hardware) and the raw path's ``raw`` (a :data:`RawWork`, or None). All
+zeros at the start: the loop allocates nothing, so it is compiled without reference counting."""
 
 
-def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int) -> Any:
-    """A :data:`BlockWork` of zeros for ``lanes`` lanes (``n_dist``: disturbances per run)."""
+def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int,
+               mem: Any = None, raw: Any = None) -> Any:
+    """A :data:`BlockWork` of zeros for ``lanes`` lanes (``n_dist``: disturbances per run;
+    ``mem``, ``raw``: its :func:`lane_memory` and :func:`raw_work`, or None)."""
     import numpy as np
 
     L = lanes
@@ -138,27 +175,31 @@ def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int)
         T=f(3 * L), Q=f(n_q * L), xs=f(L, n_x), u_ctl=f(L, n_u), u_app=f(L, n_u), alive=b(L),
         status=i(L), t_end=f(L), cmin=f(L), tbound=f(L), pxl=f(L, n_px), umax=f(L),
         nsteps=i(L), nrows=i(L), last_t=f(L), act=b(L, max(n_dist, 1)), lane_dist=b(L),
-        x1=f(n_x), q1=f(n_q), t1=f(3), scratch=f(6, n_x), jac=f(3 * n_q * L), aug=b(L))
+        x1=f(n_x), q1=f(n_q), t1=f(3), scratch=f(6, n_x), jac=f(3 * n_q * L), aug=b(L),
+        mem=mem, raw=raw)
 
 Rk45Arrays = namedtuple("Rk45Arrays", ["y2", "uc2", "T1", "qbuf", "act", "px", "cm", "ks",
-                                       "ynew", "tmp", "rk", "scratch"])
+                                       "ynew", "tmp", "rk", "scratch", "mem", "raw"])
 """The RK45 rollout's work arrays (``run_one_rk45``), made by :func:`rk45_arrays` on the Python
 side (as :data:`BlockWork`): the state ``y2`` (1, n_z) (n_z = n_x, plus n_u wheel angles with
 them), the commands ``uc2`` (2, n_u), the torques ``T1`` (3), the disturbance forces ``qbuf``
 (N_Q), the active disturbances ``act`` (max(D, 1), bool), the prepared parameters ``px``
 (N_PX, plus 3 n_u with wheel angles), the least cosine ``cm`` (1) and the arrays of an
-:data:`Rk45Work`. All zeros at the start."""
+:data:`Rk45Work`; the hardware's ``mem`` and the raw path's ``raw`` of one lane (or None, as
+in :data:`BlockWork`). All zeros at the start."""
 
 
-def rk45_arrays(n_z: int, n_u: int, n_px: int, n_q: int, n_dist: int) -> Any:
-    """A :data:`Rk45Arrays` of zeros (``n_px``: the prepared parameters' entries)."""
+def rk45_arrays(n_z: int, n_u: int, n_px: int, n_q: int, n_dist: int, mem: Any = None,
+                raw: Any = None) -> Any:
+    """A :data:`Rk45Arrays` of zeros (``n_px``: the prepared parameters' entries; ``mem``,
+    ``raw``: as for :func:`block_work`, of one lane)."""
     import numpy as np
 
     return Rk45Arrays(
         y2=np.zeros((1, n_z)), uc2=np.zeros((2, n_u)), T1=np.zeros(3), qbuf=np.zeros(n_q),
         act=np.zeros(max(n_dist, 1), dtype=np.bool_), px=np.zeros(n_px), cm=np.zeros(1),
         ks=np.zeros((8, n_z)), ynew=np.zeros(n_z), tmp=np.zeros(n_z), rk=np.zeros(2 + 8 * n_z),
-        scratch=np.zeros((6, n_z)))
+        scratch=np.zeros((6, n_z)), mem=mem, raw=raw)
 
 
 _RECORDS: dict[tuple[str, tuple[str, ...]], type] = {}

@@ -37,7 +37,7 @@ from ballbot.fastsim.compiled import (
     load_kernel,
     rk4_substeps_for,
 )
-from ballbot.fastsim.layouts import Disturbances, EnvBatch, Hardware, LaneMemory
+from ballbot.fastsim.layouts import Disturbances, EnvBatch, Hardware, lane_memory
 from ballbot.fastsim.linear_controller import to_linear_controller
 from ballbot.fastsim.sensors import prepare_hardware
 from ballbot.models.states import N_X
@@ -117,11 +117,7 @@ class PeriodStepper:
                            sens=law_records(self.kernel, none.sensor_law(d),
                                             [none.sens_params[0]] * n),
                            n_samples=np.zeros(n, np.int64))
-        self.mem = LaneMemory(
-            np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, n_u)),
-            np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, N_X + 2 * n_u)),
-            np.zeros((n, N_Y)), np.zeros((n, d, n_u)), np.zeros((n, d), dtype=np.bool_),
-            np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64))
+        self.mem = lane_memory(n, n_u, N_X, N_Y, self.max_delay)
         k = max(1, int(max_pushes))
         self.dist = Disturbances(n=np.zeros(n, np.int64), start=np.zeros((n, k)),
                                  end=np.zeros((n, k)), force=np.zeros((n, k, 3)),

@@ -28,6 +28,9 @@ _JIT = dict(_JIT_ENTRY, no_cpython_wrapper=True)
 # took it from ~245 to ~410 ns per call, measured alone). Same arithmetic; an allocation in
 # such a function fails at compile time.
 _JIT_NO_RC = dict(_JIT, _nrt=False)
+# The loops allocate nothing either (their work arrays come from the caller): the same, for the
+# entry points (about 0.5 s less LLVM in the first compile: ~400 reference-count calls).
+_JIT_ENTRY_NO_RC = dict(_JIT_ENTRY, _nrt=False)
 _EPS = 2.220446049250313e-16
 
 

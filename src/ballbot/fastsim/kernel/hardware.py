@@ -8,13 +8,12 @@ its plumbing (the lane's measurement input, the sample's pre-drawn noise, the la
 :mod:`ballbot.fastsim.sensors` fills the per-run tables (a Hardware of
 :mod:`ballbot.fastsim.layouts`): columns of ``flags``: the run has hardware (wheel angles,
 signals), a sensor model, computation delay (``H_*``). Each lane keeps its LaneMemory rows
-(:func:`_hw_alloc`).
+(:func:`ballbot.fastsim.layouts.lane_memory`, made by the caller).
 """
 
-import numpy as np
 from numba import njit
 
-from ballbot.fastsim.kernel.common import _JIT, _JIT_ENTRY, _JIT_NO_RC
+from ballbot.fastsim.kernel.common import _JIT_ENTRY, _JIT_NO_RC
 from ballbot.fastsim.kernel.generated import (
     N_Q,
     N_X,
@@ -24,7 +23,6 @@ from ballbot.fastsim.kernel.generated import (
     drive_jacobian,
     drive_lanes,
 )
-from ballbot.fastsim.layouts import LaneMemory
 
 H_AUG, H_SENS, H_CDELAY = range(3)
 
@@ -124,21 +122,6 @@ def _rk4_wheels(x, h, p1, wt1, scratch, zw):
     h6 = h / 6.0
     for i in range(n_u):
         zw[i] = zw[i] + h6 * (acc[i] + w[i])
-
-
-@njit(**_JIT)
-def _hw_alloc(L, n_u, runs, hw):
-    """The LaneMemory of a block of L lanes (runs[j] in lane j) for the Hardware tables ``hw``:
-    its command ring holds the longest computation delay of the block's runs."""
-    dc = 0
-    for j in range(L):
-        dc = max(dc, hw.flags[runs[j], H_CDELAY])
-    n = L
-    return LaneMemory(
-        np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((4, n, n_u)), np.zeros((n, n_u)),
-        np.zeros((n, n_u)), np.zeros((n, n_u)), np.zeros((n, N_X + 2 * n_u)),
-        np.zeros((n, N_Y)), np.zeros((n, dc + 1, n_u)), np.zeros((n, dc + 1), dtype=np.bool_),
-        np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64))
 
 
 @njit(**_JIT_NO_RC)

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ballbot.fastsim.kernel.common import _JIT_ENTRY, _JIT_NO_RC, _cos_product, _tilt_bound
+from ballbot.fastsim.kernel.common import _JIT_ENTRY_NO_RC, _JIT_NO_RC, _cos_product, _tilt_bound
 from ballbot.fastsim.kernel.controller import _controller_reset, _controller_sample, _record
 from ballbot.fastsim.kernel.crossing import _crossing
 from ballbot.fastsim.kernel.generated import (
@@ -44,7 +44,6 @@ from ballbot.fastsim.kernel.generated import (
 )
 from ballbot.fastsim.kernel.hardware import (
     H_AUG,
-    _hw_alloc,
     _hw_apply,
     _hw_measure,
     _hw_record,
@@ -88,7 +87,7 @@ def _block_imu(raw, rec, dist, L, j, r, row, k, t, xj, T, p1, lane_dist, act, x1
     _raw_sample(raw, rec, r, row, k, t, x1, t1, p1, a_j, q1, wa, held, yin, xdot, reading, est)
 
 
-@njit(**_JIT_ENTRY)
+@njit(**_JIT_ENTRY_NO_RC)
 def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law, out, rec,
                   hw, raw):
     """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
@@ -130,13 +129,13 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
     jac = work.jac
     aug = work.aug
     if hw is not None:
-        mem = _hw_alloc(L, n_u, runs, hw)
+        mem = work.mem
     if raw is not None:
-        reading = np.zeros((L, 6 + n_u))
-        est = np.zeros((L, N_X))
-        yin = np.zeros(2 * N_X + n_u)
-        xdot = np.zeros(N_X)
-        nimu = np.zeros(L, dtype=np.int64)
+        reading = work.raw.reading
+        est = work.raw.est
+        yin = work.raw.yin
+        xdot = work.raw.xdot
+        nimu = work.raw.nimu
     n_alive = 0
     for j in range(L):
         r = runs[j]
@@ -418,7 +417,7 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
 
 
 # --------------------------------------------------------------------------- RK45 (per run)
-@njit(**_JIT_ENTRY)
+@njit(**_JIT_ENTRY_NO_RC)
 def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, hw, raw):
     """One rollout (run r, law row ``row``) with the error-controlled Dormand-Prince integrator
     (``tol``: an Rk45; ``arrays``: its work arrays, zeros, an Rk45Arrays for this run).
@@ -431,7 +430,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
     aug = False
     if hw is not None:
         aug = hw.flags[r, H_AUG] != 0
-        mem = _hw_alloc(1, n_u, np.full(1, r), hw)
+        mem = arrays.mem
     # the work arrays come from the caller (layouts.rk45_arrays): no allocation compiled here;
     # their length is the integrated state's, n_x plus the n_u wheel angles with them (aug)
     y2 = arrays.y2
@@ -471,11 +470,11 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
         a_r = Active(none_yet, dist.n[r], act, dist.force[r], dist.height[r], dist.torque[r])
     if raw is not None:
         _raw_reset(raw, row)
-        reading = np.zeros(6 + n_u)
-        est = np.zeros(N_X)
-        yin = np.zeros(2 * N_X + n_u)
-        xdot = np.zeros(N_X)
-        x1 = np.zeros(N_X)
+        reading = arrays.raw.reading[0]
+        est = arrays.raw.est[0]
+        yin = arrays.raw.yin
+        xdot = arrays.raw.xdot
+        x1 = arrays.raw.x1
         nimu = 0
     if cmin - plant.cos_fall[r] < 0.0:
         yv = y2[0, :N_Y]
