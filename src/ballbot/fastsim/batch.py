@@ -58,6 +58,7 @@ from ballbot.fastsim.layouts import (
     Rk45,
     Runs,
     block_work,
+    falls,
     lane_memory,
     raw_work,
     rk45_arrays,
@@ -756,18 +757,20 @@ def simulate_batch(
         tl = np.array(task_l, dtype=np.int64)
         order = np.argsort(-tl, kind="stable")  # big blocks first: the pool balances the rest
         n_scratch = kernel.W_ROWS * LANES
+        n_dist = 0 if dist is None else dist.start.shape[1]
+        fell = falls(n, n_x, wt.shape[2], n_dist)
 
         def run_task(b: int) -> None:
             # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
             scratch = np.empty(n_scratch) if tl[b] > 1 else None
             n_l = LANES if tl[b] > 1 else 1
             work = block_work(n_l, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q,
-                              0 if dist is None else dist.start.shape[1],
+                              n_dist,
                               _lane_memory(kernel, tables, runs_arr[b, :n_l], n_x, wt.shape[2]),
                               None if raw is None else raw_work(n_l, wt.shape[2], n_x))
             kernel.run_block_rk4(runs_arr[b], int(row0[b]), int(i0[b]), int(i1[b]), scratch,
                                  work, grid, plant_runs, dist, law_rec, out, rec, tables,
-                                 raw_tab)
+                                 raw_tab, fell)
     else:
         order = np.arange(runs_arr.shape[0])
         tol = Rk45(float(rtol), float(atol), max_step_v)
@@ -786,6 +789,12 @@ def simulate_batch(
 
     t0 = time.perf_counter()
     run_tasks(run_task, [int(b) for b in order], parallel=parallel, threads=threads)
+    if method == "rk4" and fell.pending.any():
+        # the crossings of the runs that fell inside a step (compiled at the first fall)
+        one = block_work(1, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q, n_dist,
+                         None if tables is None else lane_memory(1, wt.shape[2], n_x,
+                                                                 kernel.N_Y, 0))
+        kernel.finish_falls(fell, one, plant_runs, dist, out, rec, tables)
     wall = time.perf_counter() - t0
     hw.finish(n_samples)
     if raw is not None:

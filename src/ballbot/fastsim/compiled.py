@@ -96,9 +96,11 @@ _SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecm
 _LAW_JIT = 'cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True'
 _LAW_JIT_LINE = f"@njit({_LAW_JIT})"
 _LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
-# A helper that takes a record is inlined into its caller (numba's own inlining, before typing):
-# a call passes a record as all its arrays, hundreds of words, which made Lotfiani's printed
-# law 10 % slower in the loop than its hand-written predecessor (inlined: as fast, measured).
+# The helpers are inlined into their callers (numba's own inlining, before typing). A call
+# passes a record as all its arrays, hundreds of words, which made Lotfiani's printed law 10 %
+# slower in the loop than its hand-written predecessor (inlined: as fast, measured). And numba
+# compiles a called function once per literal argument: the heading rotation, called with the
+# index pairs (0, 1), (5, 6), ..., was compiled five times (~0.4 s each of the first call).
 _LAW_INLINE_JIT_LINE = f'@njit({_LAW_JIT}, inline="always")'
 # A law the kernel's own functions call and Python never does (the sensor model): no CPython
 # wrapper, as the template's functions (kernel/common.py), and inlined into its one caller (a
@@ -201,7 +203,6 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
     printed with a leading underscore (the names the loops call too: ``_<role>_step``),
     compiled without a CPython wrapper and inlined into their callers.
     """
-    from ballbot.law.types import RECORD_TYPES
     from ballbot.targets.numba_source import law_numba_source, printed_name
 
     prefix = ("_" if internal else "") + definition.name
@@ -209,15 +210,8 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
     layouts = (definition.params, definition.state, definition.work, definition.signals)
     origin = ", ".join(m.__name__ for m in definition.modules)
     functions = law_numba_source(
-        definition, prefix, jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_JIT_LINE,
+        definition, prefix, jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_INLINE_JIT_LINE,
         entry_jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_ENTRY_JIT_LINE)
-    src = definition.source
-    entries = (definition.reset_name, definition.step_name)
-    for name in src.reachable(entries):
-        fn = src.functions[name]
-        if name not in entries and any(fn.annotation(a) in RECORD_TYPES for a in fn.arg_names):
-            line = f"{_LAW_JIT_LINE}\ndef {printed_name(prefix, name)}("
-            functions = functions.replace(line, line.replace(_LAW_JIT_LINE, _LAW_INLINE_JIT_LINE))
     text = (
         f"# The {_ROLES[role]}: law {definition.name!r} ({definition.doc}), printed from its "
         f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"

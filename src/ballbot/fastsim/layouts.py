@@ -202,6 +202,26 @@ def rk45_arrays(n_z: int, n_u: int, n_px: int, n_q: int, n_dist: int, mem: Any =
         scratch=np.zeros((6, n_z)), mem=mem, raw=raw)
 
 
+Falls = namedtuple("Falls", ["pending", "t", "h", "last_t", "cmin", "x", "T", "lane_dist",
+                             "act", "zw"])
+"""Per run, the RK4 step in which it fell (``run_block_rk4`` writes, ``finish_falls`` reads),
+made by :func:`falls`: whether it fell in a step (``pending``, bool), the step's start ``t``
+[s] and length ``h`` [s], the time of the run's last controller sample ``last_t`` [s], the
+least ``cos(tilt)`` before the step ``cmin``, the state ``x`` (N, n_x), the drive torque on the
+ball ``T`` (N, 3), the disturbances active over the step (``lane_dist``: any, bool; ``act``
+(N, max(D, 1)): which) and the wheel angles ``zw`` (N, n_u) at the step's start."""
+
+
+def falls(n: int, n_x: int, n_u: int, n_dist: int) -> Any:
+    """A :data:`Falls` of zeros for ``n`` runs (``n_dist``: disturbances per run)."""
+    import numpy as np
+
+    return Falls(pending=np.zeros(n, dtype=np.bool_), t=np.zeros(n), h=np.zeros(n),
+                 last_t=np.zeros(n), cmin=np.zeros(n), x=np.zeros((n, n_x)),
+                 T=np.zeros((n, 3)), lane_dist=np.zeros(n, dtype=np.bool_),
+                 act=np.zeros((n, max(n_dist, 1)), dtype=np.bool_), zw=np.zeros((n, n_u)))
+
+
 _RECORDS: dict[tuple[str, tuple[str, ...]], type] = {}
 
 

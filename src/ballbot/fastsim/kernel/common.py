@@ -11,7 +11,8 @@ give bitwise identical numbers.
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from ballbot.fastsim.kernel.generated import N_Q, external_jacobians, rhs_one
 
@@ -32,6 +33,22 @@ _JIT_NO_RC = dict(_JIT, _nrt=False)
 # entry points (about 0.5 s less LLVM in the first compile: ~400 reference-count calls).
 _JIT_ENTRY_NO_RC = dict(_JIT_ENTRY, _nrt=False)
 _EPS = 2.220446049250313e-16
+
+
+@intrinsic
+def _unliteral(typingctx, v):
+    """``v`` typed without its literal: ``_unliteral(0)`` is an int64 like any other.
+
+    numba compiles a function that compiled code calls once for each literal argument value
+    (a constant ``0`` and a variable holding an int are two compiles); a constant passed
+    through here shares the compile made for the variables.
+    """
+    ty = types.unliteral(v)
+
+    def codegen(context, builder, sig, args):
+        return context.cast(builder, args[0], v, ty)
+
+    return ty(v), codegen
 
 
 @njit(**_JIT)

@@ -10,6 +10,7 @@ that repeat a run (a padded block) keep their own controller state.
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ballbot.fastsim.kernel.common import _JIT_NO_RC
@@ -42,10 +43,33 @@ def _record(rec, r, row_i, t, x1, u1, uc1, law, row):
     q = rec.offset[r]
     if q < 0 or row_i >= rec.t.shape[1]:
         return
-    rec.t[q, row_i] = t
-    for i in range(rec.x.shape[2]):
-        rec.x[q, row_i, i] = x1[i]
+    _record_state(rec, r, row_i, t, x1)
     for i in range(rec.u.shape[2]):
         rec.u[q, row_i, i] = u1[i]
         rec.u_cmd[q, row_i, i] = uc1[i]
     law_signals_out(law.signals, row, rec.law[q, row_i])
+
+
+@njit(**_JIT_NO_RC)
+def _record_state(rec, r, row_i, t, x1):
+    """Time and state of recorded row ``row_i`` of run r."""
+    q = rec.offset[r]
+    if q < 0 or row_i >= rec.t.shape[1]:
+        return
+    rec.t[q, row_i] = t
+    for i in range(rec.x.shape[2]):
+        rec.x[q, row_i, i] = x1[i]
+
+
+@njit(**_JIT_NO_RC)
+def _unrecord(rec, r, row_i):
+    """Recorded row ``row_i`` of run r back to not recorded (NaN in every array of rows)."""
+    q = rec.offset[r]
+    if q < 0:
+        return
+    if row_i < rec.t.shape[1]:
+        rec.t[q, row_i] = np.nan
+    for a in (rec.x, rec.u, rec.u_cmd, rec.hw, rec.law, rec.raw):
+        if q < a.shape[0] and row_i < a.shape[1]:
+            for i in range(a.shape[2]):
+                a[q, row_i, i] = np.nan

@@ -15,6 +15,8 @@ from ballbot.fastsim.kernel.dopri import _dense
 from ballbot.fastsim.kernel.generated import I_PHI, I_THETA
 from ballbot.fastsim.kernel.rk4 import _rk4_one
 
+_MAXITER = 200  # scipy's default
+
 
 @njit(**_JIT)
 def _crossing(a, b, ctx, rk):
@@ -26,12 +28,13 @@ def _crossing(a, b, ctx, rk):
     if ga == 0.0:
         return a
     xtol = max(1e-13, 4.0 * _EPS * max(abs(a), abs(b)))
-    return _brentq(a, b, xtol, 4.0 * _EPS, 200, ctx, rk)
+    return _brentq(a, b, xtol, 4.0 * _EPS, ctx, rk)
 
 
 @njit(**_JIT)
-def _brentq(a, b, xtol, rtol, maxiter, ctx, rk):
-    """Root of the fall margin on [a, b] (scipy's brentq, the same iteration)."""
+def _brentq(a, b, xtol, rtol, ctx, rk):
+    """Root of the fall margin on [a, b] (scipy's brentq, the same iteration, at most
+    ``_MAXITER`` of them)."""
     xpre = a
     xcur = b
     xblk = 0.0
@@ -46,7 +49,7 @@ def _brentq(a, b, xtol, rtol, maxiter, ctx, rk):
         return xcur
     if (fpre < 0.0) == (fcur < 0.0):
         return b
-    for _ in range(maxiter):
+    for _ in range(_MAXITER):
         if fpre != 0.0 and fcur != 0.0 and ((fpre < 0.0) != (fcur < 0.0)):
             xblk = xpre
             fblk = fpre

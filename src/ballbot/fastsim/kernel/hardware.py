@@ -202,9 +202,22 @@ def _hw_record(rec, r, row, j, wa, speeds, mem):
     out = rec.hw[q, row]
     for i in range(N_Y):
         out[i] = mem.meas[j, i]
+    _hw_record_wheels(rec, r, row, wa, speeds)
     for i in range(n_u):
-        out[N_Y + i] = wa[i]
-        out[N_Y + n_u + i] = speeds[i]
         out[N_Y + 2 * n_u + i] = mem.speeds[j, i]
         out[N_Y + 3 * n_u + i] = mem.encoder[j, i]
     out[N_Y + 4 * n_u] = 1.0 if mem.limited[j] else 0.0
+
+
+@njit(**_JIT_NO_RC)
+def _hw_record_wheels(rec, r, row, wa, speeds):
+    """The wheel angles ``wa`` and true wheel speeds ``speeds`` of recorded row ``row`` of run r
+    (their columns of ``rec.hw``)."""
+    q = rec.offset[r]
+    if q < 0 or row >= rec.hw.shape[1]:
+        return
+    n_u = wa.shape[0]
+    out = rec.hw[q, row]
+    for i in range(n_u):
+        out[N_Y + i] = wa[i]
+        out[N_Y + n_u + i] = speeds[i]

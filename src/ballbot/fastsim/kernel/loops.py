@@ -22,8 +22,20 @@ import math
 import numpy as np
 from numba import njit
 
-from ballbot.fastsim.kernel.common import _JIT_ENTRY_NO_RC, _JIT_NO_RC, _cos_product, _tilt_bound
-from ballbot.fastsim.kernel.controller import _controller_reset, _controller_sample, _record
+from ballbot.fastsim.kernel.common import (
+    _JIT_ENTRY_NO_RC,
+    _JIT_NO_RC,
+    _cos_product,
+    _tilt_bound,
+    _unliteral,
+)
+from ballbot.fastsim.kernel.controller import (
+    _controller_reset,
+    _controller_sample,
+    _record,
+    _record_state,
+    _unrecord,
+)
 from ballbot.fastsim.kernel.crossing import _crossing
 from ballbot.fastsim.kernel.generated import (
     DIVERGED,
@@ -47,6 +59,7 @@ from ballbot.fastsim.kernel.hardware import (
     _hw_apply,
     _hw_measure,
     _hw_record,
+    _hw_record_wheels,
     _rk4_wheels,
     _wheel_block,
     _wheel_speeds,
@@ -58,7 +71,7 @@ from ballbot.fastsim.layouts import Active, Rk45Work, StepContext
 
 
 # --------------------------------------------------------------------------- fixed-step RK4
-@njit(**_JIT_NO_RC)
+@njit(**_JIT_NO_RC, inline="always")  # inlined: numba would compile it once per literal code
 def _stop_lane(L, j, code, t, status, t_end, alive, x):
     """Lane j of a block stops at time t with status ``code``; its entries of the lane-minor
     state are zeroed (the lane goes on computing zeros with the others: no branch per lane)."""
@@ -89,12 +102,14 @@ def _block_imu(raw, rec, dist, L, j, r, row, k, t, xj, T, p1, lane_dist, act, x1
 
 @njit(**_JIT_ENTRY_NO_RC)
 def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law, out, rec,
-                  hw, raw):
+                  hw, raw, falls):
     """Integrate one block of rollouts over intervals [i0, i1) of the time grid (RK4).
 
     ``lane_scratch``: None for a lone rollout (L = 1, run ``runs[0]``), else the
     ``W_ROWS * LANES`` scratch of ``rhs_lanes`` for a block of L = LANES lanes; ``work``: the
-    block's work arrays for L lanes, zeros (a BlockWork, ``layouts.block_work``).
+    block's work arrays for L lanes, zeros (a BlockWork, ``layouts.block_work``); ``falls``:
+    the steps in which runs fell (a Falls, ``layouts.falls``), for :func:`finish_falls`, which
+    the caller runs after the blocks if a run fell.
     """
     L = 1 if lane_scratch is None else LANES
     n_x = N_X
@@ -125,7 +140,6 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
     x1 = work.x1
     q1 = work.q1
     t1 = work.t1
-    scratch = work.scratch
     jac = work.jac
     aug = work.aug
     if hw is not None:
@@ -346,34 +360,31 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
                     if ap >= tbound[j]:
                         cp = _cos_product(xn[I_PHI * L + j], xn[I_THETA * L + j])
                         if cp - plant.cos_fall[r] < 0.0:
+                            # Fell inside the step. The lane ends, for now, at the step's end
+                            # (as if the fall were there); the crossing inside the step is
+                            # searched after the block, by finish_falls, from what ``falls``
+                            # keeps of the step: the search is compiled only when a run falls.
+                            falls.pending[r] = True
+                            falls.t[r] = t
+                            falls.h[r] = h_i
+                            falls.last_t[r] = last_t[j]
+                            falls.cmin[r] = cmin[j]
                             for i in range(n_x):
-                                x1[i] = xs[j, i]
+                                falls.x[r, i] = xs[j, i]
+                                xs[j, i] = xn[i * L + j]
                             for a in range(3):
-                                t1[a] = T[a * L + j]
-                            for m in range(N_Q):
-                                q1[m] = 0.0
-                            if dist is None:  # one type per variant: None, or an Active
-                                a_j = None
-                            else:
-                                a_j = Active(lane_dist[j], dist.n[r], act[j], dist.force[r],
-                                             dist.height[r], dist.torque[r])
-                            step = StepContext(x1, t1, pxl[j], q1, a_j, plant.cos_fall[r],
-                                               scratch)
-                            sc = _crossing(0.0, h_i, step, None)
-                            if sc < h_i:
-                                _rk4_one(x1, sc, t1, pxl[j], q1, a_j, scratch, xs[j])
-                                if hw is not None and aug[j]:
-                                    _rk4_wheels(x1, sc, plant.params[r], plant.wheels[r],
-                                                scratch, mem.zw[j])
-                            else:
-                                for i in range(n_x):
-                                    xs[j, i] = xn[i * L + j]
-                                if hw is not None and aug[j]:
-                                    for i in range(n_u):
-                                        mem.zw[j, i] = mem.zwn[j, i]
-                            cmin[j] = min(cmin[j], _cos_product(xs[j, I_PHI], xs[j, I_THETA]))
+                                falls.T[r, a] = T[a * L + j]
+                            if dist is not None:
+                                falls.lane_dist[r] = lane_dist[j]
+                                for d in range(act.shape[1]):
+                                    falls.act[r, d] = act[j, d]
+                            if hw is not None and aug[j]:
+                                for i in range(n_u):
+                                    falls.zw[r, i] = mem.zw[j, i]
+                                    mem.zw[j, i] = mem.zwn[j, i]
+                            cmin[j] = min(cmin[j], cp)
                             nsteps[j] += 1
-                            _stop_lane(L, j, FELL, t + sc, status, t_end, alive, x)
+                            _stop_lane(L, j, FELL, t + h_i, status, t_end, alive, x)
                             n_alive -= 1
                             continue
                         if cp < cmin[j]:
@@ -414,6 +425,65 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
         out.torque_max[r] = umax[j]
         out.n_steps[r] = nsteps[j]
         out.n_rows[r] = nrows[j]
+
+
+@njit(**_JIT_ENTRY_NO_RC)
+def finish_falls(falls, work, plant, dist, out, rec, hw):
+    """Finish the runs that fell inside an RK4 step of :func:`run_block_rk4`: the crossing.
+
+    The block stopped such a run at the end of its step. Here Brent's method finds where in the
+    step the fall margin crosses zero (:func:`_crossing`, as the reference loop), and the run's
+    end time and state, least cosine, last recorded row (time, state, wheel angles and speeds)
+    become those at the crossing: what :func:`ballbot.simulation.simulate` gives. The
+    crossing at the step's end changes nothing; one at the last controller sample drops the
+    row the block added after it. ``work``: a BlockWork of one lane, for its scratch.
+    """
+    x1 = work.x1
+    t1 = work.t1
+    q1 = work.q1
+    pxl = work.pxl[0]
+    xs = work.xs[0]
+    scratch = work.scratch
+    for r in range(falls.pending.shape[0]):
+        if not falls.pending[r]:
+            continue
+        h = falls.h[r]
+        prepare_parameters(plant.params[r], pxl)
+        for i in range(N_X):
+            x1[i] = falls.x[r, i]
+        for a in range(3):
+            t1[a] = falls.T[r, a]
+        for m in range(N_Q):
+            q1[m] = 0.0
+        if dist is None:  # one type per variant: None, or an Active
+            a_r = None
+        else:
+            a_r = Active(falls.lane_dist[r], dist.n[r], falls.act[r], dist.force[r],
+                         dist.height[r], dist.torque[r])
+        sc = _crossing(0.0, h, StepContext(x1, t1, pxl, q1, a_r, plant.cos_fall[r], scratch),
+                       None)
+        if not sc < h:
+            continue
+        _rk4_one(x1, sc, t1, pxl, q1, a_r, scratch, xs)
+        t_end = falls.t[r] + sc
+        out.t_end[r] = t_end
+        for i in range(N_X):
+            out.x_end[r, i] = xs[i]
+        out.cos_min[r] = min(falls.cmin[r], _cos_product(xs[I_PHI], xs[I_THETA]))
+        row = out.n_rows[r] - 1
+        if not t_end > falls.last_t[r]:
+            _unrecord(rec, r, row)
+            out.n_rows[r] = row
+            continue
+        _record_state(rec, r, row, t_end, xs)
+        if hw is not None and hw.flags[r, H_AUG] != 0:
+            zw = work.mem.zw[0]
+            speeds = work.mem.true_speeds[0]
+            for i in range(zw.shape[0]):
+                zw[i] = falls.zw[r, i]
+            _rk4_wheels(x1, sc, plant.params[r], plant.wheels[r], scratch, zw)
+            _wheel_speeds(xs, plant.params[r], plant.wheels[r], speeds)
+            _hw_record_wheels(rec, r, row, zw, speeds)
 
 
 # --------------------------------------------------------------------------- RK45 (per run)
@@ -458,7 +528,9 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
     cm[0] = cmin
     umax = 0.0
     nsteps = 0
-    nrows = 0
+    # the row and the lane (0) as run-time ints: the callees' compiles are the RK4 loop's
+    nrows = _unliteral(0)
+    lane = _unliteral(0)
     last_t = -np.inf
     h_hint = -1.0
     stopped = False
@@ -485,7 +557,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
                         xdot, reading, est)
             nimu += 1
         if hw is not None and aug:
-            _hw_measure(0, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
+            _hw_measure(lane, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
             if raw is not None:
                 for i in range(N_Y):
                     mem.meas[0, i] = est[i]
@@ -494,13 +566,13 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
         for i in range(n_u):
             u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i]) if ok else 0.0
         if hw is not None and aug:
-            _hw_apply(0, r, u_ctl, u_app, hw, mem)
+            _hw_apply(lane, r, u_ctl, u_app, hw, mem)
         if rec.on:
-            _record(rec, r, 0, 0.0, y, u_app, u_ctl, law, row)
+            _record(rec, r, nrows, 0.0, y, u_app, u_ctl, law, row)
             if hw is not None and aug:
-                _hw_record(rec, r, 0, 0, zw, mem.true_speeds[0], mem)
+                _hw_record(rec, r, nrows, lane, zw, mem.true_speeds[0], mem)
             if raw is not None:
-                _raw_record(rec, r, 0, raw, row, reading, est)
+                _raw_record(rec, r, nrows, raw, row, reading, est)
         nrows = 1
         last_t = 0.0
         status = FELL
@@ -518,7 +590,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
                         xdot, reading, est)
             nimu += 1
         if hw is not None and aug:
-            _hw_measure(0, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
+            _hw_measure(lane, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
             if raw is not None:
                 for i in range(N_Y):
                     mem.meas[0, i] = est[i]
@@ -528,7 +600,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
             if rec.on:
                 _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
                 if hw is not None and aug:
-                    _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+                    _hw_record(rec, r, nrows, lane, zw, mem.true_speeds[0], mem)
                 if raw is not None:
                     _raw_record(rec, r, nrows, raw, row, reading, est)
             nrows += 1
@@ -539,7 +611,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
         for i in range(n_u):
             u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i])
         if hw is not None and aug:
-            _hw_apply(0, r, u_ctl, u_app, hw, mem)
+            _hw_apply(lane, r, u_ctl, u_app, hw, mem)
         if raw is not None:
             _raw_hold(rec, r, nimu - 1, u_app)
         for i in range(n_u):
@@ -547,7 +619,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
         if rec.on:
             _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
             if hw is not None and aug:
-                _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+                _hw_record(rec, r, nrows, lane, zw, mem.true_speeds[0], mem)
             if raw is not None:
                 _raw_record(rec, r, nrows, raw, row, reading, est)
         nrows += 1
@@ -596,7 +668,7 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
             _record(rec, r, nrows, t_end, y, u_app, u_ctl, law, row)
             if hw is not None and aug:
                 _wheel_speeds(y, plant.params[r], plant.wheels[r], mem.true_speeds[0])
-                _hw_record(rec, r, nrows, 0, zw, mem.true_speeds[0], mem)
+                _hw_record(rec, r, nrows, lane, zw, mem.true_speeds[0], mem)
             if raw is not None:
                 _raw_record(rec, r, nrows, raw, row, reading, est)
         nrows += 1
