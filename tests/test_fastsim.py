@@ -109,10 +109,10 @@ def test_kernel_module_runs_the_law_printed_from_its_definition(pham_plant, pham
     kernel, law, definition, _ = _lti_kernel(pham_plant.options, make_controller(
         pham, "pham-double-loop", dt=0.015))
     text = open(kernel.__file__, encoding="utf-8").read()
-    printed = law_numba_source(definition, "lti", jit_line=compiled._LAW_JIT_LINE,
-                               entry_jit_line=compiled._LAW_ENTRY_JIT_LINE)
+    printed = law_numba_source(definition, "_lti", jit_line=compiled._LAW_INLINE_JIT_LINE,
+                               entry_jit_line=compiled._LAW_JIT_LINE)
     assert printed in text
-    assert "law_step = lti_step\n" in text and "law_reset = lti_reset\n" in text
+    assert "_law_step = _lti_step\n" in text and "_law_reset = _lti_reset\n" in text
     for gone in ("controller_update", "lotfiani_update", "CONTROLLER", "_solve_small"):
         assert gone not in text
     # every controller function of the module is one of the printed law's
@@ -120,21 +120,22 @@ def test_kernel_module_runs_the_law_printed_from_its_definition(pham_plant, pham
 
     defined = {n.name for n in ast.parse(text).body if isinstance(n, ast.FunctionDef)}
     law_fns = {n.name for n in ast.parse(printed).body if isinstance(n, ast.FunctionDef)}
-    assert {"lti_step", "lti_reset"} <= law_fns <= defined
-    assert not {n for n in defined - law_fns if n.startswith("lti_")}
+    assert {"_lti_step", "_lti_reset"} <= law_fns <= defined
+    assert not {n for n in defined - law_fns if n.startswith("_lti_")}
 
 
 def test_kernel_functions_without_a_python_wrapper_are_the_templates_own(pham_plant, pham):
     """numba crashes the interpreter when a function compiled without its CPython wrapper is
-    called from Python: only the template's internal functions (leading underscore) go without;
-    the loops, the model's and the law's functions can be called."""
+    called from Python: only the template's internal functions and the law's printed ones
+    (leading underscore) go without; the loops, the model's functions and the law's Python
+    entries can be called."""
     from numba.core.registry import CPUDispatcher
 
     kernel = _lti_kernel(pham_plant.options, make_controller(pham, "lqr", dt=0.01))[0]
     dispatchers = {k: v for k, v in vars(kernel).items() if isinstance(v, CPUDispatcher)}
     bare = {k for k, v in dispatchers.items() if v.targetoptions.get("no_cpython_wrapper")}
     assert bare and all(k.startswith("_") for k in bare)
-    assert {"run_block_rk4", "run_one_rk45", "law_step", "law_signals_out", "rhs_one",
+    assert {"run_block_rk4", "run_one_rk45", "law_step", "law_reset", "rhs_one",
             "rhs_lanes"} <= set(dispatchers) - bare
 
 

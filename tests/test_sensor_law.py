@@ -210,8 +210,8 @@ def test_kernel_module_holds_the_sensor_law_as_printed(plant):
     kernel = compiled.load_kernel(plant.options, controller_law(lqr)[0])
     text = open(kernel.__file__, encoding="utf-8").read()
     printed = law_numba_source(sensing_definition(3), "_sensors",
-                               jit_line=compiled._LAW_INTERNAL_JIT_LINE,
-                               entry_jit_line=compiled._LAW_INTERNAL_JIT_LINE)
+                               jit_line=compiled._LAW_INLINE_JIT_LINE,
+                               entry_jit_line=compiled._LAW_INLINE_JIT_LINE)
     assert printed in text
     assert "_sens_step = _sensors_step\n" in text and "_sens_reset = _sensors_reset\n" in text
     hardware = text[text.index("# " + "=" * 74 + " kernel/hardware.py"):

@@ -18,10 +18,11 @@ controller law, in this order:
 * the law block (:func:`kernel_law`): the controller's law printed from its one definition by
   :mod:`ballbot.targets.numba_source` (the linear controllers: the LTI law of
   :mod:`ballbot.controllers.laws.lti`), its records' fields, and the names the loops
-  call (``law_reset``, ``law_step``, ``law_signals_out``). Which controller a kernel runs is
+  call (``_law_reset``, ``_law_step``, ``_law_signals_out``; Python calls ``law_reset`` and
+  ``law_step``). Which controller a kernel runs is
   which law the generator puts here: one kernel module per law, no branch in the loops;
 * the raw path's block (:func:`raw_laws`): with raw sensors, the estimator's law and the raw
-  reading's, printed the same way (``est_*``, ``imu_*``; one kernel module per controller law
+  reading's, printed the same way (``_est_*``, ``_imu_*``; one kernel module per controller law
   and estimator kind), else stubs of those names that no loop compiles;
 * the sensor model's block (:func:`sensor_law`): the law of :mod:`ballbot.sensors`, printed
   the same way (``_sens_*``) into every module (the hardware part calls it);
@@ -94,19 +95,18 @@ _SOURCES = ("compiled.py", "model_source.py", "schedule.py", "layouts.py", "vecm
 # wrapper (numba makes one per function for first-class function values, which nothing here
 # uses: ~1 s of a first compile, with the template's and the model's functions).
 _LAW_JIT = 'cache=True, error_model="numpy", nogil=True, _nrt=False, no_cfunc_wrapper=True'
-_LAW_JIT_LINE = f"@njit({_LAW_JIT})"
-_LAW_ENTRY_JIT_LINE = _LAW_JIT_LINE
-# The helpers are inlined into their callers (numba's own inlining, before typing). A call
-# passes a record as all its arrays, hundreds of words, which made Lotfiani's printed law 10 %
-# slower in the loop than its hand-written predecessor (inlined: as fast, measured). And numba
-# compiles a called function once per literal argument: the heading rotation, called with the
-# index pairs (0, 1), (5, 6), ..., was compiled five times (~0.4 s each of the first call).
-_LAW_INLINE_JIT_LINE = f'@njit({_LAW_JIT}, inline="always")'
-# A law the kernel's own functions call and Python never does (the sensor model): no CPython
-# wrapper, as the template's functions (kernel/common.py), and inlined into its one caller (a
-# call passes its four records by value, ~25 arrays: the loop with sensors was ~8 % slower
-# with the call than with the hand-written measurement before; inlined: within the noise).
-_LAW_INTERNAL_JIT_LINE = f'@njit({_LAW_JIT}, no_cpython_wrapper=True, inline="always")'
+# The law's functions are called by the kernel's own: no CPython wrapper (see kernel_law); the
+# Python entries that call them keep theirs.
+_LAW_JIT_LINE = f"@njit({_LAW_JIT}, no_cpython_wrapper=True)"
+_LAW_PYTHON_JIT_LINE = f"@njit({_LAW_JIT})"
+# The helpers, and the entries of a law that only the kernel's functions call (the sensor
+# model), are inlined into their callers (numba's own inlining, before typing). A call passes a
+# record as all its arrays, hundreds of words: Lotfiani's printed law was 10 % slower in the
+# loop than its hand-written predecessor, the loop with sensors ~8 % slower than with the
+# hand-written measurement before (inlined: as fast, measured). And numba compiles a called
+# function once for each literal argument: the heading rotation, called with the index pairs
+# (0, 1), (5, 6), ..., was compiled five times.
+_LAW_INLINE_JIT_LINE = f'@njit({_LAW_JIT}, no_cpython_wrapper=True, inline="always")'
 _KERNEL_PACKAGE = "ballbot.fastsim.kernel"
 
 
@@ -172,9 +172,9 @@ def _record_fields(layouts: Sequence[Layout]) -> str:
 
 
 def _signals_out_source(layout: Layout, role: str = "law") -> str:
-    """``<role>_signals_out(signals, row, out)``: the row's entries, field by field, each in C
+    """``_<role>_signals_out(signals, row, out)``: the row's entries, field by field, each in C
     order (the order of :func:`ballbot.law.definition.record_values`)."""
-    lines = [_LAW_JIT_LINE, f"def {role}_signals_out(signals, row, out):",
+    lines = [_LAW_JIT_LINE, f"def _{role}_signals_out(signals, row, out):",
              '    """out = row ``row`` of the signal record, field by field (printed from its '
              'layout)."""',
              "    k = 0"]
@@ -196,22 +196,27 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
 
     The printed text does not depend on the sizes of the records (the loops read them from the
     arrays), so one kernel module serves every controller of the law. ``role`` names what the
-    loops call: ``<role>_reset``, ``<role>_step``, ``<role>_signals_out`` (``law``: the
+    loops call: ``_<role>_reset``, ``_<role>_step``, ``_<role>_signals_out`` (``law``: the
     controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`;
-    ``sens``: the sensor model, :func:`sensor_law`). ``internal``: the law is called from the
-    kernel's own functions only, so its functions are the template's kind (``kernel/common.py``):
-    printed with a leading underscore (the names the loops call too: ``_<role>_step``),
-    compiled without a CPython wrapper and inlined into their callers.
+    ``sens``: the sensor model, :func:`sensor_law`). The law's functions are the template's
+    kind (``kernel/common.py``): printed with a leading underscore, compiled without a CPython
+    wrapper (it unboxes every array of the four records: about a third of the law's compile),
+    the helpers inlined into their callers. For Python (:mod:`ballbot.crosscheck`, the tests)
+    the block ends with ``<role>_reset`` and ``<role>_step``, which call the law's and keep
+    their wrapper: numba compiles them only when Python first calls one. ``internal``: the law
+    is called from the kernel's own functions only (the sensor model): its entries are inlined
+    into their one caller too, and it has no Python entries.
     """
     from ballbot.targets.numba_source import law_numba_source, printed_name
 
-    prefix = ("_" if internal else "") + definition.name
-    alias = ("_" if internal else "") + role
+    prefix = "_" + definition.name
+    alias = "_" + role
     layouts = (definition.params, definition.state, definition.work, definition.signals)
     origin = ", ".join(m.__name__ for m in definition.modules)
     functions = law_numba_source(
-        definition, prefix, jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_INLINE_JIT_LINE,
-        entry_jit_line=_LAW_INTERNAL_JIT_LINE if internal else _LAW_ENTRY_JIT_LINE)
+        definition, prefix, jit_line=_LAW_INLINE_JIT_LINE,
+        entry_jit_line=_LAW_INLINE_JIT_LINE if internal else _LAW_JIT_LINE)
+    python = "" if internal else "\n\n" + _python_entries(role)
     text = (
         f"# The {_ROLES[role]}: law {definition.name!r} ({definition.doc}), printed from its "
         f"definition\n# ({origin}) by ballbot.targets.numba_source. Its records:\n"
@@ -220,9 +225,21 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
         + f"{alias}_reset = {printed_name(prefix, definition.reset_name)}\n"
         + f"{alias}_step = {printed_name(prefix, definition.step_name)}\n\n\n"
         + _signals_out_source(definition.signals, role)
+        + python
     )
     digest = hashlib.sha256(text.encode()).hexdigest()
     return KernelLaw(definition.name, digest, lambda: text, *layouts)
+
+
+def _python_entries(role: str) -> str:
+    """``<role>_reset`` and ``<role>_step``: the law's entries as Python calls them."""
+    return (
+        f"{_LAW_PYTHON_JIT_LINE}\ndef {role}_reset(p, s, row):\n"
+        f'    """The law\'s reset, for Python (the loops call _{role}_reset)."""\n'
+        f"    _{role}_reset(p, s, row)\n\n\n"
+        f"{_LAW_PYTHON_JIT_LINE}\ndef {role}_step(p, s, w, y, r, u, o, row):\n"
+        f'    """The law\'s step, for Python (the loops call _{role}_step)."""\n'
+        f"    _{role}_step(p, s, w, y, r, u, o, row)\n")
 
 
 _ROLES = {"law": "controller", "est": "estimator", "imu": "raw reading", "sens": "sensor model"}
@@ -272,9 +289,9 @@ def raw_laws(estimator: LawDefinition, reading: LawDefinition) -> RawLaws:
 # names only have to exist.
 _NO_RAW = "\n\n".join(
     f"{_LAW_JIT_LINE}\ndef {name}({args}):\n    return None\n" for name, args in (
-        ("est_reset", "params, state, row"), ("est_step", "p, s, w, y, r, u, o, row"),
-        ("est_signals_out", "signals, row, out"), ("imu_reset", "params, state, row"),
-        ("imu_step", "p, s, w, y, r, u, o, row")))
+        ("_est_reset", "params, state, row"), ("_est_step", "p, s, w, y, r, u, o, row"),
+        ("_est_signals_out", "signals, row, out"), ("_imu_reset", "params, state, row"),
+        ("_imu_step", "p, s, w, y, r, u, o, row")))
 
 
 def law_records(kernel: ModuleType, law: KernelLaw, params: Sequence[Any]) -> Any:

@@ -1,7 +1,7 @@
 """The controller sample: the law printed from its one definition, on the kernel's records.
 
 The generator prints the controller's law into the kernel module (:mod:`ballbot.targets.
-numba_source`) and binds ``law_reset``, ``law_step`` and ``law_signals_out`` to it; which law a
+numba_source`) and binds ``_law_reset``, ``_law_step`` and ``_law_signals_out`` to it; which law a
 kernel module runs is the generator's choice (one kernel variant per law), never a branch here.
 The law's four records (parameters, state, work, signals) hold one row per lane of every task of
 a batch (:func:`ballbot.fastsim.compiled.law_records`); a lane works on its own row, so lanes
@@ -14,13 +14,13 @@ import numpy as np
 from numba import njit
 
 from ballbot.fastsim.kernel.common import _JIT_NO_RC
-from ballbot.fastsim.kernel.generated import law_reset, law_signals_out, law_step
+from ballbot.fastsim.kernel.generated import _law_reset, _law_signals_out, _law_step
 
 
 @njit(**_JIT_NO_RC)
 def _controller_reset(law, row):
     """Put row ``row`` of the law's state where a run starts (the law's ``reset``)."""
-    law_reset(law.params, law.state, row)
+    _law_reset(law.params, law.state, row)
 
 
 @njit(**_JIT_NO_RC)
@@ -28,7 +28,7 @@ def _controller_sample(law, row, y, r, u):
     """One sample of the law on row ``row`` (the law's ``step``): u = its command for
     measurement y and reference r. Returns False if an entry of u is not finite (the run then
     ends as 'failed', as in the reference loop)."""
-    law_step(law.params, law.state, law.work, y, r, u, law.signals, row)
+    _law_step(law.params, law.state, law.work, y, r, u, law.signals, row)
     ok = True
     for i in range(u.shape[0]):
         if not math.isfinite(u[i]):
@@ -47,7 +47,7 @@ def _record(rec, r, row_i, t, x1, u1, uc1, law, row):
     for i in range(rec.u.shape[2]):
         rec.u[q, row_i, i] = u1[i]
         rec.u_cmd[q, row_i, i] = uc1[i]
-    law_signals_out(law.signals, row, rec.law[q, row_i])
+    _law_signals_out(law.signals, row, rec.law[q, row_i])
 
 
 @njit(**_JIT_NO_RC)

@@ -9,10 +9,11 @@ structure and one controller law, before the template files.
   scheduled), ``rhs_lanes`` (``LANES`` rollouts, vectorised), ``prepare_parameters``,
   ``external_jacobians``, ``drive_jacobian`` and ``drive_lanes`` (its ``LANES`` version);
 * the law block (:mod:`ballbot.targets.numba_source`): the controller's law printed from its one
-  definition, its records' fields, and the names the loops call, ``law_reset``, ``law_step`` and
-  ``law_signals_out``;
-* the raw path's block: the estimator's law (``est_reset``, ``est_step``, ``est_signals_out``)
-  and the raw reading's (``imu_reset``, ``imu_step``), printed the same way, or stubs of these
+  definition, its records' fields, and the names the loops call, ``_law_reset``, ``_law_step``
+  and ``_law_signals_out`` (and ``law_reset``, ``law_step`` for Python);
+* the raw path's block: the estimator's law (``_est_reset``, ``_est_step``,
+  ``_est_signals_out``) and the raw reading's (``_imu_reset``, ``_imu_step``), printed the same
+  way, or stubs of these
   names in a kernel without a raw path (the loops then never compile a call of them).
 """
 
@@ -78,50 +79,50 @@ def drive_lanes(x, p, dx, W):
 
 
 @njit
-def law_reset(params, state, row):
+def _law_reset(params, state, row):
     """The law's ``reset`` on row ``row`` of its parameter and state records."""
     raise NotImplementedError
 
 
 @njit
-def law_step(params, state, work, y, r, u, signals, row):
+def _law_step(params, state, work, y, r, u, signals, row):
     """The law's ``step`` on row ``row`` of its records: measurement y, reference r, command u."""
     raise NotImplementedError
 
 
 @njit
-def law_signals_out(signals, row, out):
+def _law_signals_out(signals, row, out):
     """out = the entries of row ``row`` of the signal record, field by field, in order."""
     raise NotImplementedError
 
 
 
 @njit
-def est_reset(params, state, row):
+def _est_reset(params, state, row):
     """The estimator law's ``reset`` (the raw path; stubs without one: never compiled)."""
     raise NotImplementedError
 
 
 @njit
-def est_step(params, state, work, y, r, u, signals, row):
+def _est_step(params, state, work, y, r, u, signals, row):
     """The estimator law's ``step``: raw reading y, last command r, estimate u."""
     raise NotImplementedError
 
 
 @njit
-def est_signals_out(signals, row, out):
+def _est_signals_out(signals, row, out):
     """out = the entries of row ``row`` of the estimator's signal record, in order."""
     raise NotImplementedError
 
 
 @njit
-def imu_reset(params, state, row):
+def _imu_reset(params, state, row):
     """The raw reading law's ``reset`` (biases at their constants)."""
     raise NotImplementedError
 
 
 @njit
-def imu_step(params, state, work, y, r, u, signals, row):
+def _imu_step(params, state, work, y, r, u, signals, row):
     """The raw reading law's ``step``: y = [x, x_dot, wheel angles], r = the 12 draws,
     u = the raw reading."""
     raise NotImplementedError

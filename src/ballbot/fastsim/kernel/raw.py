@@ -2,9 +2,9 @@
 
 As :meth:`ballbot.simulation.loop._Hardware.imu_sample` (the order in the loop's module
 docstring): the right-hand side of the segment that ends at the sample (its held torques and
-active disturbances) gives ``x_dot``; the raw reading law (``imu_step``, printed from
+active disturbances) gives ``x_dot``; the raw reading law (``_imu_step``, printed from
 :func:`ballbot.imu.reading_definition`) reads the sample's 12 pre-drawn normals and walks its
-biases; the estimator law (``est_step``) steps on the reading with the held torque demand. The
+biases; the estimator law (``_est_step``) steps on the reading with the held torque demand. The
 per-run tables are a Raw of :mod:`ballbot.fastsim.layouts`; the laws' rows are the lanes' rows
 (``row0 + lane``), as the controller's.
 """
@@ -14,19 +14,19 @@ from numba import njit
 from ballbot.fastsim.kernel.common import _JIT_NO_RC, _deriv_one
 from ballbot.fastsim.kernel.generated import (
     N_X,
-    est_reset,
-    est_signals_out,
-    est_step,
-    imu_reset,
-    imu_step,
+    _est_reset,
+    _est_signals_out,
+    _est_step,
+    _imu_reset,
+    _imu_step,
 )
 
 
 @njit(**_JIT_NO_RC)
 def _raw_reset(raw, row):
     """Row ``row`` of the estimator and the raw reading where a run starts."""
-    imu_reset(raw.imu.params, raw.imu.state, row)
-    est_reset(raw.est.params, raw.est.state, row)
+    _imu_reset(raw.imu.params, raw.imu.state, row)
+    _est_reset(raw.est.params, raw.est.state, row)
 
 
 @njit(**_JIT_NO_RC)
@@ -50,9 +50,9 @@ def _raw_sample(raw, rec, r, row, k, t, x1, T1, p1, a, qbuf, wa, held, yin, xdot
     for i in range(n_u):
         yin[2 * N_X + i] = wa[i]
     z = raw.noise[r, k if raw.noise.shape[1] > 1 else 0]
-    imu_step(raw.imu.params, raw.imu.state, raw.imu.work, yin, z, reading, raw.imu.signals,
+    _imu_step(raw.imu.params, raw.imu.state, raw.imu.work, yin, z, reading, raw.imu.signals,
              row)
-    est_step(raw.est.params, raw.est.state, raw.est.work, reading, held, est, raw.est.signals,
+    _est_step(raw.est.params, raw.est.state, raw.est.work, reading, held, est, raw.est.signals,
              row)
     q = rec.offset[r]
     if q < 0 or k >= rec.imu.shape[1]:
@@ -92,4 +92,4 @@ def _raw_record(rec, r, row_i, raw, row, reading, est):
         out[i] = reading[i]
     for i in range(N_X):
         out[n_r + i] = est[i]
-    est_signals_out(raw.est.signals, row, out[n_r + N_X:])
+    _est_signals_out(raw.est.signals, row, out[n_r + N_X:])
