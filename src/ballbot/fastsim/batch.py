@@ -758,7 +758,7 @@ def simulate_batch(
         order = np.argsort(-tl, kind="stable")  # big blocks first: the pool balances the rest
         n_scratch = kernel.W_ROWS * LANES
         n_dist = 0 if dist is None else dist.start.shape[1]
-        fell = falls(n, n_x, wt.shape[2], n_dist)
+        fell = falls(n, n_x, wt.shape[2], n_dist, tables is not None)
 
         def run_task(b: int) -> None:
             # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
@@ -793,7 +793,8 @@ def simulate_batch(
         # the crossings of the runs that fell inside a step (compiled at the first fall)
         one = block_work(1, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q, n_dist,
                          None if tables is None else lane_memory(1, wt.shape[2], n_x,
-                                                                 kernel.N_Y, 0))
+                                                                 kernel.N_Y, 0),
+                         crossing=True)
         kernel.finish_falls(fell, one, plant_runs, dist, out, rec, tables)
     wall = time.perf_counter() - t0
     hw.finish(n_samples)

@@ -145,7 +145,7 @@ compile. Lane-minor block vectors (``L`` lanes): the state now, after the step a
 ``xs`` (L, n_x), the commands ``u_ctl`` and ``u_app`` (L, n_u), ``alive`` (bool), ``status``,
 ``t_end``, the least cosine ``cmin`` and tilt bound ``tbound``, the prepared parameters ``pxl``
 (L, N_PX), the largest torque ``umax``, the steps ``nsteps`` and rows ``nrows`` (int64), the
-last recorded time ``last_t``, the active disturbances ``act`` (L, max(D, 1)) and
+last recorded time ``last_t``, the active disturbances ``act`` (L, D) and
 ``lane_dist`` (bool), whether it integrates wheel angles ``aug`` (bool); one rollout's
 scratch ``x1`` (n_x), ``q1`` (N_Q), ``t1`` (3), the crossing search's ``scratch`` (6, n_x) and
 the block's drive Jacobians ``jac`` (3 N_Q L); the hardware's ``mem`` (a :data:`LaneMemory`,
@@ -154,12 +154,21 @@ zeros at the start: the loop allocates nothing, so it is compiled without refere
 
 
 def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int,
-               mem: Any = None, raw: Any = None) -> Any:
-    """A :data:`BlockWork` of zeros for ``lanes`` lanes (``n_dist``: disturbances per run;
-    ``mem``, ``raw``: its :func:`lane_memory` and :func:`raw_work`, or None)."""
+               mem: Any = None, raw: Any = None, crossing: bool = False) -> Any:
+    """A :data:`BlockWork` of zeros for ``lanes`` lanes (``n_dist``: disturbances per run, 0:
+    none; ``mem``, ``raw``: its :func:`lane_memory` and :func:`raw_work`, or None).
+
+    The arrays that the block's variant never touches are None, so that numba neither unboxes
+    nor types them (each array argument is about 30 instructions of the entry's CPython
+    wrapper): ``act`` and ``lane_dist`` without disturbances, ``jac`` and ``aug`` without
+    hardware, one rollout's ``x1``, ``q1``, ``t1`` and ``scratch`` unless disturbances,
+    hardware, the raw path or the fall ``crossing`` search use them.
+    """
     import numpy as np
 
     L = lanes
+    hw = mem is not None
+    one = crossing or hw or raw is not None or n_dist > 0
 
     def f(*shape: int) -> Any:
         return np.zeros(shape)
@@ -174,9 +183,12 @@ def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int,
         x=f(n_x * L), xn=f(n_x * L), xt=f(n_x * L), ks=f(4, n_x * L), p=f(n_px * L),
         T=f(3 * L), Q=f(n_q * L), xs=f(L, n_x), u_ctl=f(L, n_u), u_app=f(L, n_u), alive=b(L),
         status=i(L), t_end=f(L), cmin=f(L), tbound=f(L), pxl=f(L, n_px), umax=f(L),
-        nsteps=i(L), nrows=i(L), last_t=f(L), act=b(L, max(n_dist, 1)), lane_dist=b(L),
-        x1=f(n_x), q1=f(n_q), t1=f(3), scratch=f(6, n_x), jac=f(3 * n_q * L), aug=b(L),
-        mem=mem, raw=raw)
+        nsteps=i(L), nrows=i(L), last_t=f(L),
+        act=b(L, n_dist) if n_dist else None, lane_dist=b(L) if n_dist else None,
+        x1=f(n_x) if one else None, q1=f(n_q) if one else None, t1=f(3) if one else None,
+        scratch=f(6, n_x) if one else None, jac=f(3 * n_q * L) if hw else None,
+        aug=b(L) if hw else None, mem=mem, raw=raw)
+
 
 Rk45Arrays = namedtuple("Rk45Arrays", ["y2", "uc2", "T1", "qbuf", "act", "px", "cm", "ks",
                                        "ynew", "tmp", "rk", "scratch", "mem", "raw"])
@@ -209,17 +221,21 @@ made by :func:`falls`: whether it fell in a step (``pending``, bool), the step's
 [s] and length ``h`` [s], the time of the run's last controller sample ``last_t`` [s], the
 least ``cos(tilt)`` before the step ``cmin``, the state ``x`` (N, n_x), the drive torque on the
 ball ``T`` (N, 3), the disturbances active over the step (``lane_dist``: any, bool; ``act``
-(N, max(D, 1)): which) and the wheel angles ``zw`` (N, n_u) at the step's start."""
+(N, D): which) and the wheel angles ``zw`` (N, n_u) at the step's start."""
 
 
-def falls(n: int, n_x: int, n_u: int, n_dist: int) -> Any:
-    """A :data:`Falls` of zeros for ``n`` runs (``n_dist``: disturbances per run)."""
+def falls(n: int, n_x: int, n_u: int, n_dist: int, hw: bool) -> Any:
+    """A :data:`Falls` of zeros for ``n`` runs (``n_dist``: disturbances per run, 0: none;
+    ``hw``: some run has hardware). As in :func:`block_work`, what the loop's variant never
+    touches is None: ``lane_dist`` and ``act`` without disturbances, ``zw`` without hardware."""
     import numpy as np
 
     return Falls(pending=np.zeros(n, dtype=np.bool_), t=np.zeros(n), h=np.zeros(n),
                  last_t=np.zeros(n), cmin=np.zeros(n), x=np.zeros((n, n_x)),
-                 T=np.zeros((n, 3)), lane_dist=np.zeros(n, dtype=np.bool_),
-                 act=np.zeros((n, max(n_dist, 1)), dtype=np.bool_), zw=np.zeros((n, n_u)))
+                 T=np.zeros((n, 3)),
+                 lane_dist=np.zeros(n, dtype=np.bool_) if n_dist else None,
+                 act=np.zeros((n, n_dist), dtype=np.bool_) if n_dist else None,
+                 zw=np.zeros((n, n_u)) if hw else None)
 
 
 _RECORDS: dict[tuple[str, tuple[str, ...]], type] = {}
