@@ -170,36 +170,9 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
         if raw is not None:
             _raw_reset(raw, row0 + j)
         if cmin[j] - plant.cos_fall[r] < 0.0:
-            # Already beyond the limit: one controller sample, then stop (as simulate).
-            yv = xs[j, :N_Y]
-            if raw is not None:  # at t = 0: zero torque (T), no disturbance (act)
-                _block_imu(raw, rec, dist, L, j, r, row0 + j, nimu[j], 0.0, xs[j], T, pxl[j],
-                           lane_dist, act, x1, t1, q1, mem.zw[j], u_app[j], yin, xdot,
-                           reading[j], est[j])
-                nimu[j] += 1
-            if hw is not None and aug[j]:
-                _hw_measure(j, r, row0 + j, xs[j], mem.zw[j], plant.params[r],
-                            plant.wheels[r], hw, mem)
-                if raw is not None:
-                    for i in range(N_Y):
-                        mem.meas[j, i] = est[j, i]
-                yv = mem.meas[j]
-            ok = _controller_sample(law, row0 + j, yv, grid.refs[i0], u_ctl[j])
-            for i in range(n_u):
-                u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i]) \
-                    if ok else 0.0
-            if hw is not None and aug[j]:
-                _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
-            if rec.on:
-                _record(rec, r, nrows[j], 0.0, xs[j], u_app[j], u_ctl[j], law, row0 + j)
-                if hw is not None and aug[j]:
-                    _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
-                if raw is not None:
-                    _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
-            nrows[j] = 1
-            last_t[j] = 0.0
-            _stop_lane(L, j, FELL, 0.0, status, t_end, alive, x)
-            n_alive -= 1
+            # Already beyond the limit: the status says so to the loop, which stops the lane
+            # after its first controller sample (at it0[i0] = 0, as simulate).
+            status[j] = FELL
     for k in range(i0, i1):
         if n_alive == 0:
             break
@@ -222,31 +195,25 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
                         mem.meas[j, i] = est[j, i]
                 yv = mem.meas[j]
             ok = _controller_sample(law, row0 + j, yv, grid.refs[k], u_ctl[j])
-            if not ok:
-                if rec.on:
-                    _record(rec, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], law, row0 + j)
-                    if hw is not None and aug[j]:
-                        _hw_record(rec, r, nrows[j], j, mem.zw[j], mem.true_speeds[j], mem)
-                    if raw is not None:
-                        _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
-                nrows[j] += 1
-                last_t[j] = t_k
-                _stop_lane(L, j, FAILED, t_k, status, t_end, alive, x)
-                n_alive -= 1
-                continue
-            for i in range(n_u):
-                u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i])
-            if hw is not None and aug[j]:
-                _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
-            if raw is not None:
-                _raw_hold(rec, r, nimu[j] - 1, u_app[j])
-            for i in range(n_u):
-                umax[j] = max(umax[j], abs(u_app[j, i]))
-            for a in range(3):
-                acc = 0.0
+            # fallen at the start (set-up): this sample is its last, and with a non-finite
+            # command it still ends FELL, with zero torque (as simulate)
+            fell0 = status[j] == FELL
+            if ok or fell0:
                 for i in range(n_u):
-                    acc += plant.wheels[r, a, i] * u_app[j, i]
-                T[a * L + j] = acc
+                    u_app[j, i] = min(max(u_ctl[j, i], -plant.limit[r, i]), plant.limit[r, i]) \
+                        if ok else 0.0
+                if hw is not None and aug[j]:
+                    _hw_apply(j, r, u_ctl[j], u_app[j], hw, mem)
+            if ok and not fell0:  # the command acts over the interval
+                if raw is not None:
+                    _raw_hold(rec, r, nimu[j] - 1, u_app[j])
+                for i in range(n_u):
+                    umax[j] = max(umax[j], abs(u_app[j, i]))
+                for a in range(3):
+                    acc = 0.0
+                    for i in range(n_u):
+                        acc += plant.wheels[r, a, i] * u_app[j, i]
+                    T[a * L + j] = acc
             if rec.on:
                 _record(rec, r, nrows[j], t_k, xs[j], u_app[j], u_ctl[j], law, row0 + j)
                 if hw is not None and aug[j]:
@@ -255,6 +222,9 @@ def run_block_rk4(runs, row0, i0, i1, lane_scratch, work, grid, plant, dist, law
                     _raw_record(rec, r, nrows[j], raw, row0 + j, reading[j], est[j])
             nrows[j] += 1
             last_t[j] = t_k
+            if fell0 or not ok:
+                _stop_lane(L, j, FELL if fell0 else FAILED, t_k, status, t_end, alive, x)
+                n_alive -= 1
         for g in range(grid.iseg0[k], grid.iseg1[k]):
             if n_alive == 0:
                 break
@@ -548,36 +518,9 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
         xdot = arrays.raw.xdot
         x1 = arrays.raw.x1
         nimu = 0
-    if cmin - plant.cos_fall[r] < 0.0:
-        yv = y2[0, :N_Y]
-        if raw is not None:  # at t = 0: zero torque, no disturbance
-            for i in range(n_x):
-                x1[i] = y[i]
-            _raw_sample(raw, rec, r, row, nimu, 0.0, x1, T1, px, a_r, qbuf, zw, u_app, yin,
-                        xdot, reading, est)
-            nimu += 1
-        if hw is not None and aug:
-            _hw_measure(lane, r, row, y, zw, plant.params[r], plant.wheels[r], hw, mem)
-            if raw is not None:
-                for i in range(N_Y):
-                    mem.meas[0, i] = est[i]
-            yv = mem.meas[0]
-        ok = _controller_sample(law, row, yv, grid.refs[i0], u_ctl)
-        for i in range(n_u):
-            u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i]) if ok else 0.0
-        if hw is not None and aug:
-            _hw_apply(lane, r, u_ctl, u_app, hw, mem)
-        if rec.on:
-            _record(rec, r, nrows, 0.0, y, u_app, u_ctl, law, row)
-            if hw is not None and aug:
-                _hw_record(rec, r, nrows, lane, zw, mem.true_speeds[0], mem)
-            if raw is not None:
-                _raw_record(rec, r, nrows, raw, row, reading, est)
-        nrows = 1
-        last_t = 0.0
-        status = FELL
-        t_end = 0.0
-        stopped = True
+    # already beyond the limit: the loop stops the run after its first controller sample (at
+    # it0[i0] = 0, as simulate)
+    fell0 = cmin - plant.cos_fall[r] < 0.0
     for k in range(i0, i1):
         if stopped:
             break
@@ -596,26 +539,19 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
                     mem.meas[0, i] = est[i]
             yv = mem.meas[0]
         ok = _controller_sample(law, row, yv, grid.refs[k], u_ctl)
-        if not ok:
-            if rec.on:
-                _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
-                if hw is not None and aug:
-                    _hw_record(rec, r, nrows, lane, zw, mem.true_speeds[0], mem)
-                if raw is not None:
-                    _raw_record(rec, r, nrows, raw, row, reading, est)
-            nrows += 1
-            last_t = t_k
-            status = FAILED
-            t_end = t_k
-            break
-        for i in range(n_u):
-            u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i])
-        if hw is not None and aug:
-            _hw_apply(lane, r, u_ctl, u_app, hw, mem)
-        if raw is not None:
-            _raw_hold(rec, r, nimu - 1, u_app)
-        for i in range(n_u):
-            umax = max(umax, abs(u_app[i]))
+        # fallen at the start: this sample is its last, and with a non-finite command it still
+        # ends FELL, with zero torque (as simulate)
+        if ok or fell0:
+            for i in range(n_u):
+                u_app[i] = min(max(u_ctl[i], -plant.limit[r, i]), plant.limit[r, i]) \
+                    if ok else 0.0
+            if hw is not None and aug:
+                _hw_apply(lane, r, u_ctl, u_app, hw, mem)
+        if ok and not fell0:  # the command acts over the interval
+            if raw is not None:
+                _raw_hold(rec, r, nimu - 1, u_app)
+            for i in range(n_u):
+                umax = max(umax, abs(u_app[i]))
         if rec.on:
             _record(rec, r, nrows, t_k, y, u_app, u_ctl, law, row)
             if hw is not None and aug:
@@ -624,6 +560,10 @@ def run_one_rk45(r, row, i0, i1, tol, arrays, grid, plant, dist, law, out, rec, 
                 _raw_record(rec, r, nrows, raw, row, reading, est)
         nrows += 1
         last_t = t_k
+        if fell0 or not ok:
+            status = FELL if fell0 else FAILED
+            t_end = t_k
+            break
         for a in range(3):
             acc = 0.0
             for i in range(n_u):
