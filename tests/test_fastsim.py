@@ -400,6 +400,96 @@ def test_fall_is_detected_as_the_reference(pham, pham_plant):
     assert batch.status_names.tolist() == ["fell", "ok"]
 
 
+def test_fall_at_the_last_sample_leaves_no_row_after_it(pham, pham_plant):
+    """A run exactly at the fall tilt at t = 0 (the margin is 0, not below) falls in its first
+    step, and the crossing is the step's start: the block ends the run at the step's end for
+    now, and finish_falls moves the end back to t = 0 and drops the row it added after the
+    sample. The reference records the one sample row too."""
+    none = make_controller(pham, "none", dt=0.015)
+    x0 = np.zeros(10)
+    x0[3] = 0.3
+    kw = dict(x0=x0, t_final=0.5, fall_tilt=0.3)
+    fast = simulate_fast(pham_plant, none, **kw)
+    ref = simulate(pham_plant, none, integrator="rk4", **kw)
+    assert (ref.status, ref.t_end, ref.time.shape) == ("fell", 0.0, (1,))
+    assert (fast.status, fast.t_end, fast.time.shape) == ("fell", 0.0, (1,))
+    np.testing.assert_array_equal(fast.states, ref.states)
+    batch = simulate_batch(pham_plant, none, x0=np.tile(x0, (20, 1)), record=True, **{
+        k: v for k, v in kw.items() if k != "x0"})
+    assert batch.status_names.tolist() == ["fell"] * 20
+    np.testing.assert_array_equal(batch.n_rows, 1)
+    assert np.isnan(batch.time[:, 1:]).all() and np.isnan(batch.states[:, 1:]).all()
+    assert np.isnan(batch.law_signals[:, 1:]).all()
+
+
+def test_the_fall_crossing_is_compiled_only_when_a_run_falls(tmp_path):
+    """The RK4 loop leaves the crossing inside a step to finish_falls, a second entry that
+    numba compiles (or loads) only when a run has fallen: a fresh process that runs only
+    upright rollouts has not compiled it; its first fall has."""
+    import os
+    import subprocess
+
+    code = (
+        "import math, numpy as np\n"
+        "from ballbot.controllers.registry import make_controller\n"
+        "from ballbot.fastsim import compiled, simulate_fast\n"
+        "from ballbot.models.threed import Ballbot3D\n"
+        "from ballbot.robotfile import load_robot\n"
+        "pham = load_robot('pham-ball-segway')\n"
+        "plant, none = Ballbot3D(pham), make_controller(pham, 'none', dt=0.015)\n"
+        "x0 = np.zeros(10)\n"
+        "x0[3] = math.radians(1.0)\n"
+        "up = simulate_fast(plant, none, x0=x0, t_final=0.3)\n"
+        "(kernel,) = compiled._KERNELS.values()\n"
+        "n_up = len(kernel.finish_falls.signatures)\n"
+        "x0[3] = math.radians(25.0)\n"
+        "down = simulate_fast(plant, none, x0=x0, t_final=2.0)\n"
+        "print(up.status, n_up, down.status, len(kernel.finish_falls.signatures))\n"
+    )
+    env = dict(os.environ)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, timeout=600)
+    assert out.stdout.split() == ["ok", "0", "fell", "1"]
+
+
+def test_no_kernel_function_is_called_with_an_integer_literal():
+    """numba compiles a function called from compiled code once for each literal argument
+    value: ``f(x, 0)`` and ``f(x, 1)`` are two compiles, and ``f(x, FELL)`` a third (the heading
+    rotation was compiled five times, _stop_lane three). The kernel's template calls none of
+    its own functions with an int constant, except those inlined (numba's inlining types the
+    body in place: no compile of its own)."""
+    from pathlib import Path
+
+    import ballbot.fastsim.kernel as kernel_pkg
+
+    codes = {"OK", "FELL", "DIVERGED", "FAILED"}
+    trees = {p.name: ast.parse(p.read_text(encoding="utf-8"))
+             for p in Path(kernel_pkg.__file__).parent.glob("*.py")}
+    inlined, functions = set(), set()
+    for tree in trees.values():
+        for fn in (n for n in tree.body if isinstance(n, ast.FunctionDef)):
+            jitted = [d for d in fn.decorator_list if "njit" in ast.unparse(d)]
+            if jitted:
+                functions.add(fn.name)
+            for d in jitted:
+                if isinstance(d, ast.Call) and any(
+                        k.arg == "inline" and isinstance(k.value, ast.Constant)
+                        and k.value.value == "always" for k in d.keywords):
+                    inlined.add(fn.name)
+    assert {"_stop_lane", "_controller_sample", "_record"} <= functions
+    bad = []
+    for name, tree in trees.items():
+        for call in (n for n in ast.walk(tree) if isinstance(n, ast.Call)):
+            f = call.func
+            if not (isinstance(f, ast.Name) and f.id in functions - inlined):
+                continue
+            for a in call.args:
+                if (isinstance(a, ast.Constant) and type(a.value) is int) or (
+                        isinstance(a, ast.Name) and a.id in codes):
+                    bad.append(f"{name}:{call.lineno}: {ast.unparse(call)}")
+    assert not bad, bad
+
+
 def test_non_finite_is_diverged_and_bad_torques_failed(pham, pham_plant):
     x0 = np.zeros(10)
     x0[2] = 0.01
