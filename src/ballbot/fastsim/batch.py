@@ -960,7 +960,7 @@ class FastPlan:
 
     def kernel_ready(self) -> bool:
         """Whether the compiled loop of this plan is compiled already (in this process or in
-        numba's disk cache); False: the first run compiles it (tens of seconds)."""
+        numba's disk cache); False: the first run compiles it (about 10 s)."""
         from ballbot.fastsim.compiled import kernel_compiled
 
         law = controller_law(self.controller)[0]
