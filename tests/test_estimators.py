@@ -20,7 +20,6 @@ Python target runs over them; its C build is compared with it on the same readin
 from __future__ import annotations
 
 import functools
-import importlib.util
 import math
 import shutil
 
@@ -362,20 +361,17 @@ def test_perturbing_one_coefficient_changes_both_targets():
 
 
 @needs_cc
-def test_a_local_only_assigned_compiles_clean(tmp_path):
+def test_a_local_only_assigned_compiles_clean(module_from_text):
     """Law core: C compilers warn of a variable set but not used (an entry of a returned tuple
     the law does not need); the printer casts such locals to void."""
-    path = tmp_path / "law_unused.py"
-    path.write_text(
+    module = module_from_text(
+        "law_unused",
         "from ballbot.law.types import Command, Measurement, Params, Reference, Signals, "
         "State, Work\n\n\n"
         "def pair(a: float) -> tuple[float, float]:\n    return a, 2.0 * a\n\n\n"
         "def reset(p: Params, s: State) -> None:\n    pass\n\n\n"
         "def step(p: Params, s: State, w: Work, y: Measurement, r: Reference, u: Command,\n"
         "         o: Signals) -> None:\n    x, unused = pair(y[0])\n    u[0] = x\n")
-    spec = importlib.util.spec_from_file_location("law_unused", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
     d = LawDefinition(name="unused", modules=(module,), params=Layout("P", "params", []),
                       state=Layout("S", "state", []), work=Layout("W", "work", []),
                       signals=Layout("O", "signals", []), measurement=(Port("a", "1"),),

@@ -183,9 +183,7 @@ def test_export_writes_library_readme_and_manifest_and_keeps_other_files(tmp_pat
     assert "malloc" not in source and source.count("static struct {") == 1
 
 
-def test_perturbing_a_coefficient_or_a_line_changes_every_target(tmp_path):
-    import importlib.util
-
+def test_perturbing_a_coefficient_or_a_line_changes_every_target(changed_module):
     from ballbot.controllers.laws import lti as law
     from ballbot.law.definition import LawDefinition
 
@@ -207,13 +205,8 @@ def test_perturbing_a_coefficient_or_a_line_changes_every_target(tmp_path):
     py, c = both(ctrl.definition, params)
     assert not np.array_equal(py, base_py) and np.array_equal(py, c)
     # one line of the law: the anti-windup-free increment gets the opposite sign of B
-    text = Path(law.__file__).read_text()
-    assert text.count("acc += p.B[j, k] * w.w[k]") == 1
-    path = tmp_path / "lti_perturbed.py"
-    path.write_text(text.replace("acc += p.B[j, k] * w.w[k]", "acc -= p.B[j, k] * w.w[k]"))
-    spec = importlib.util.spec_from_file_location("lti_perturbed", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = changed_module(law, "acc += p.B[j, k] * w.w[k]", "acc -= p.B[j, k] * w.w[k]",
+                            "lti_perturbed")
     d = ctrl.definition
     perturbed = LawDefinition(name="lti", modules=(module, *d.modules[1:]), params=d.params,
                               state=d.state, work=d.work, signals=d.signals,

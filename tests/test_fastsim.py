@@ -178,30 +178,22 @@ def test_a_perturbed_coefficient_changes_the_compiled_loop(pham):
 
 
 @pytest.mark.slow  # compiles a kernel module for the changed law (tens of seconds)
-def test_a_perturbed_line_of_the_law_changes_the_compiled_loop(tmp_path, monkeypatch):
+def test_a_perturbed_line_of_the_law_changes_the_compiled_loop(changed_module, monkeypatch):
     """The LTI law's module copied with one operator changed (the integrator update's sign):
     the kernel generated from that definition runs the changed law, sample for sample what the
     changed law gives in Python, and no longer what the real one gives."""
-    import importlib.util
-
     from ballbot.controllers.law_controller import LawController
     from ballbot.controllers.laws import common
     from ballbot.controllers.laws import lti as lti_module
     from ballbot.controllers.lti import lti_law
     from ballbot.fastsim import batch as batch_module
 
-    source = open(lti_module.__file__, encoding="utf-8").read()
     line = "        s.xc[j] = s.xc[j] + w.dx[j]\n"
-    assert source.count(line) == 1
-    path = tmp_path / "lti_changed.py"
-    path.write_text(source.replace(line, line.replace(" + ", " - ")), encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("lti_changed", path)
-    changed_module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(changed_module)
+    changed = changed_module(lti_module, line, line.replace(" + ", " - "), "lti_changed")
 
     def changed_law(form):
         definition, params = lti_law(form)
-        return dataclasses.replace(definition, modules=(changed_module, common)), params
+        return dataclasses.replace(definition, modules=(changed, common)), params
 
     s = load_scenario("pham-impulse").with_model("3d")
     plant, ctrl = make_plant(s.robot, "3d"), scenario_controller(s)

@@ -226,12 +226,10 @@ def test_fast_mode_blocks_with_sensors_equal_single_runs():
 
 
 @pytest.mark.slow  # compiles the fast model block's rhs_lanes and rhs_one (about 15 s)
-def test_fast_lanes_equal_rhs_one_on_every_path_of_the_angles(tmp_path, monkeypatch):
+def test_fast_lanes_equal_rhs_one_on_every_path_of_the_angles(module_from_text):
     """Fast mode's rhs_lanes picks per block how it computes the angles' sines and cosines (no
     reduction when all are below SMALL_MAX, the yaw alone reduced, all reduced, libm beyond
     REDUCE_MAX and for NaN); rhs_one picks per value. Every path gives each lane rhs_one's bits."""
-    import importlib
-
     from ballbot.fastsim import model_source as ms
     from ballbot.fastsim.compiled import LANES
     from ballbot.models.threed import Ballbot3D
@@ -244,11 +242,8 @@ def test_fast_lanes_equal_rhs_one_on_every_path_of_the_angles(tmp_path, monkeypa
     plant = Ballbot3D(rough)
     opts = plant.options
     src = ms.model_block(opts, LANES, ms.model_module_text(opts), "fast")
-    (tmp_path / "fast_block.py").write_text(
-        "from math import cos, sin, sqrt, tan, tanh\nfrom numba import njit\n"
-        + ms.FAST_IMPORT + "\n" + src, encoding="utf-8")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    k = importlib.import_module("fast_block")
+    k = module_from_text("fast_block", "from math import cos, sin, sqrt, tan, tanh\n"
+                         "from numba import njit\n" + ms.FAST_IMPORT + "\n" + src)
     px = np.empty(k.N_PX)
     k.prepare_parameters(np.ascontiguousarray(plant.parameters, dtype=float), px)
     pl = np.repeat(px, LANES)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import importlib.util
 import math
 
 import numpy as np
@@ -283,17 +282,6 @@ def test_c_float_build_within_its_bound(controllers):
 
 
 # --------------------------------------------------------------------------- perturbations
-def _perturbed_module(tmp_path, old, new):
-    text = open(lotfiani_law_module.__file__, encoding="utf-8").read()
-    assert text.count(old) == 1
-    path = tmp_path / "perturbed_lotfiani_law.py"
-    path.write_text(text.replace(old, new), encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("perturbed_lotfiani_law", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def _demands(definition, params, samples):
     """Unclipped torques of the Python target and of the C build, shape (n, 2) each."""
     py = definition.instance(params)
@@ -308,7 +296,7 @@ def _demands(definition, params, samples):
     return np.array(a), np.array(b)
 
 
-def test_perturbing_a_coefficient_or_a_line_changes_every_target(controllers, tmp_path):
+def test_perturbing_a_coefficient_or_a_line_changes_every_target(controllers, changed_module):
     _compiler_or_skip()
     ctrl = controllers["ctm"]
     d, p = ctrl.definition, ctrl.params
@@ -321,8 +309,8 @@ def test_perturbing_a_coefficient_or_a_line_changes_every_target(controllers, tm
     model[4] *= 1.01
     coef_py, coef_c = _demands(d, p._replace(model=model), samples)
     # one line: eq. (16)'s proportional term with the wrong sign of the error
-    mod = _perturbed_module(tmp_path, "p.k_p * (q_d - q), math.nan",
-                            "p.k_p * (q_d + q), math.nan")
+    mod = changed_module(lotfiani_law_module, "p.k_p * (q_d - q), math.nan",
+                         "p.k_p * (q_d + q), math.nan", "perturbed_lotfiani_law")
     d_line = dataclasses.replace(d, modules=(mod, fuzzy_law, common_law))
     assert "(q_d + q)" in c_library(d_line, p).source
     assert "(q_d + q)" not in c_library(d, p).source
@@ -350,7 +338,7 @@ def test_numba_printing_passes_the_row_and_real_tuples(controllers):
 
 
 @pytest.mark.slow
-def test_numba_printed_law_equals_python_target(controllers, tmp_path):
+def test_numba_printed_law_equals_python_target(controllers, module_from_text):
     # The law printed for the compiled loop, both rows (CTM, SMC with another nominal model) of
     # one stacked record: the Python target's commands, bitwise. Slow: numba compiles the
     # nominal model's functions (~15 s).
@@ -361,11 +349,7 @@ def test_numba_printed_law_equals_python_target(controllers, tmp_path):
     text = ("import math\nfrom numba import njit\n\n" + law_numba_source(
         d, "lf", jit_line="@njit(cache=False, error_model='numpy', nogil=True, _nrt=False)",
         entry_jit_line="@njit(cache=False, error_model='numpy', nogil=True)"))
-    path = tmp_path / "printed_lotfiani.py"
-    path.write_text(text, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("printed_lotfiani", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = module_from_text("printed_lotfiani", text)
     P = d.params.stack([ctm.params, smc.params])
     S, W, sig = d.state.rows(2), d.work.rows(2), d.signals.rows(2)
     pys = [c.definition.instance(c.params) for c in (ctm, smc)]

@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 from collections import deque
 
@@ -113,29 +112,13 @@ def test_suite_follows_the_documented_equations(plant, model):
 
 
 # --------------------------------------------------------------------------- numba target
-def _printed(definition, tmp_path, name):
+def _printed(definition, module_from_text, name):
     from ballbot.targets.numba_source import law_numba_source
 
     pytest.importorskip("numba")
     text = ("import math\nfrom numba import njit\n\n" + law_numba_source(
         definition, "sl", jit_line="@njit(cache=False, error_model='numpy', nogil=True)"))
-    path = tmp_path / f"{name}.py"
-    path.write_text(text, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def _changed_module(tmp_path, old, new):
-    text = open(sensing_law.__file__, encoding="utf-8").read()
-    assert text.count(old) == 1
-    path = tmp_path / "sensing_changed.py"
-    path.write_text(text.replace(old, new), encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("sensing_changed", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return module_from_text(name, text)
 
 
 def _run_targets(definition, module, params, samples, draws):
@@ -160,7 +143,8 @@ def _run_targets(definition, module, params, samples, draws):
     return np.array(py_out), np.array(nb_out)
 
 
-def test_printed_law_is_the_python_target_and_follows_its_perturbations(plant, tmp_path):
+def test_printed_law_is_the_python_target_and_follows_its_perturbations(plant, module_from_text,
+                                                                       changed_module):
     # Two rows of one stacked record (the noisy 3D model, the planar one with exact speeds and
     # another delay): the printed law's numbers are the Python target's, bitwise; a changed
     # coefficient (one entry of J) and a changed line (the wheel speed's difference quotient)
@@ -170,7 +154,7 @@ def test_printed_law_is_the_python_target_and_follows_its_perturbations(plant, t
     params = [s.law_params((0.3, -0.2), 3) for s in suites]
     samples = _inputs(60, seed=7)
     draws = list(np.random.default_rng(8).standard_normal((60, 6)))
-    printed = _printed(d, tmp_path, "printed_sensing")
+    printed = _printed(d, module_from_text, "printed_sensing")
     base_py, base_nb = _run_targets(d, printed, params, samples, draws)
     np.testing.assert_array_equal(base_nb, base_py)
 
@@ -184,10 +168,11 @@ def test_printed_law_is_the_python_target_and_follows_its_perturbations(plant, t
     assert np.mean(moved[:, 5:7].max(axis=1) > 1e-6) > 0.9
     np.testing.assert_array_equal(coef_py[1::2], base_py[1::2])  # row 1 is its own
 
-    changed = _changed_module(tmp_path, "            v = 0.0 if first else d / p.dt\n",
-                              "            v = 0.0 if first else d / (2.0 * p.dt)\n")
+    changed = changed_module(sensing_law, "            v = 0.0 if first else d / p.dt\n",
+                             "            v = 0.0 if first else d / (2.0 * p.dt)\n",
+                             "sensing_changed")
     d_line = dataclasses.replace(d, modules=(changed, kinematics_law))
-    line_py, line_nb = _run_targets(d_line, _printed(d_line, tmp_path, "printed_changed"),
+    line_py, line_nb = _run_targets(d_line, _printed(d_line, module_from_text, "printed_changed"),
                                     params, samples, draws)
     np.testing.assert_array_equal(line_nb, line_py)
     moved = np.abs(line_py - base_py)[6::2]  # the difference speeds: row 0 (row 1 is exact)
@@ -224,7 +209,8 @@ def test_kernel_module_holds_the_sensor_law_as_printed(plant):
 
 
 @pytest.mark.slow  # compiles a kernel module for the changed sensor law (tens of seconds)
-def test_a_perturbed_line_of_the_sensor_law_changes_both_loops(plant, tmp_path, monkeypatch):
+def test_a_perturbed_line_of_the_sensor_law_changes_both_loops(plant, changed_module,
+                                                                 monkeypatch):
     """The sensor law's module copied with one line changed: the kernel generated from that
     definition and the reference simulator both run the changed law (they agree to rounding)
     and no longer what the real one gives."""
@@ -238,8 +224,9 @@ def test_a_perturbed_line_of_the_sensor_law_changes_both_loops(plant, tmp_path, 
     x0[[2, 3, 4]] = math.radians(2.0), math.radians(-1.5), 0.5
     kw = dict(x0=x0, t_final=1.5, sensors=NOISY, seed=11)
     base = simulate_fast(plant, ctrl, step=1e-3, **kw)
-    changed = _changed_module(tmp_path, "            v = 0.0 if first else d / p.dt\n",
-                              "            v = 0.0 if first else d / (2.0 * p.dt)\n")
+    changed = changed_module(sensing_law, "            v = 0.0 if first else d / p.dt\n",
+                             "            v = 0.0 if first else d / (2.0 * p.dt)\n",
+                             "sensing_changed")
     original = sensors_module.sensing_definition
 
     def changed_definition(n_wheels, ring_rows=1):
