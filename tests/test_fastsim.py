@@ -414,11 +414,10 @@ def test_fall_at_the_last_sample_leaves_no_row_after_it(pham, pham_plant):
     assert np.isnan(batch.law_signals[:, 1:]).all()
 
 
-def test_the_fall_crossing_is_compiled_only_when_a_run_falls(tmp_path):
+def test_the_fall_crossing_is_compiled_only_when_a_run_falls():
     """The RK4 loop leaves the crossing inside a step to finish_falls, a second entry that
     numba compiles (or loads) only when a run has fallen: a fresh process that runs only
     upright rollouts has not compiled it; its first fall has."""
-    import os
     import subprocess
 
     code = (
@@ -438,8 +437,7 @@ def test_the_fall_crossing_is_compiled_only_when_a_run_falls(tmp_path):
         "down = simulate_fast(plant, none, x0=x0, t_final=2.0)\n"
         "print(up.status, n_up, down.status, len(kernel.finish_falls.signatures))\n"
     )
-    env = dict(os.environ)
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=600)
     assert out.stdout.split() == ["ok", "0", "fell", "1"]
 

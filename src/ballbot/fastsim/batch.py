@@ -753,21 +753,20 @@ def simulate_batch(
     n_samples = np.zeros(n, np.int64)
     tables = hw.kernel_tables(n_samples, kernel, row_runs)
     plant_runs = Runs(x0=x0a.copy(), params=pr, wheels=wt, limit=lim, cos_fall=cos_fall)
+    n_dist = 0 if dist is None else dist.start.shape[1]
     if method == "rk4":
         tl = np.array(task_l, dtype=np.int64)
         order = np.argsort(-tl, kind="stable")  # big blocks first: the pool balances the rest
         n_scratch = kernel.W_ROWS * LANES
-        n_dist = 0 if dist is None else dist.start.shape[1]
-        fell = falls(n, n_x, wt.shape[2], n_dist, tables is not None)
+        fell = falls(n, n_x, n_u, n_dist, tables is not None)
 
         def run_task(b: int) -> None:
             # a block's scratch for rhs_lanes; None: a lone rollout (its own compiled variant)
             scratch = np.empty(n_scratch) if tl[b] > 1 else None
             n_l = LANES if tl[b] > 1 else 1
-            work = block_work(n_l, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q,
-                              n_dist,
-                              _lane_memory(kernel, tables, runs_arr[b, :n_l], n_x, wt.shape[2]),
-                              None if raw is None else raw_work(n_l, wt.shape[2], n_x))
+            work = block_work(n_l, n_x, n_u, kernel.N_PX, kernel.N_Q, n_dist,
+                              _lane_memory(kernel, tables, runs_arr[b, :n_l], n_x, n_u),
+                              None if raw is None else raw_work(n_l, n_u, n_x))
             kernel.run_block_rk4(runs_arr[b], int(row0[b]), int(i0[b]), int(i1[b]), scratch,
                                  work, grid, plant_runs, dist, law_rec, out, rec, tables,
                                  raw_tab, fell)
@@ -777,11 +776,9 @@ def simulate_batch(
 
         def run_task(b: int) -> None:
             r = int(runs_arr[b, 0])
-            n_u = wt.shape[2]
             aug = tables is not None and tables.flags[r, kernel.H_AUG] != 0  # wheel angles
             arrays = rk45_arrays(n_x + n_u if aug else n_x, n_u,
-                                 kernel.N_PX + (3 * n_u if aug else 0), kernel.N_Q,
-                                 0 if dist is None else dist.start.shape[1],
+                                 kernel.N_PX + (3 * n_u if aug else 0), kernel.N_Q, n_dist,
                                  _lane_memory(kernel, tables, runs_arr[b, :1], n_x, n_u),
                                  None if raw is None else raw_work(1, n_u, n_x))
             kernel.run_one_rk45(r, int(row0[b]), int(i0[b]), int(i1[b]), tol, arrays, grid,
@@ -791,9 +788,8 @@ def simulate_batch(
     run_tasks(run_task, [int(b) for b in order], parallel=parallel, threads=threads)
     if method == "rk4" and fell.pending.any():
         # the crossings of the runs that fell inside a step (compiled at the first fall)
-        one = block_work(1, n_x, wt.shape[2], kernel.N_PX, kernel.N_Q, n_dist,
-                         None if tables is None else lane_memory(1, wt.shape[2], n_x,
-                                                                 kernel.N_Y, 0),
+        one = block_work(1, n_x, n_u, kernel.N_PX, kernel.N_Q, n_dist,
+                         None if tables is None else lane_memory(1, n_u, n_x, kernel.N_Y, 0),
                          crossing=True)
         kernel.finish_falls(fell, one, plant_runs, dist, out, rec, tables)
     wall = time.perf_counter() - t0

@@ -200,7 +200,7 @@ def kernel_law(definition: LawDefinition, role: str = "law", internal: bool = Fa
     controller; ``est`` and ``imu``: the estimator and the raw reading, :func:`raw_laws`;
     ``sens``: the sensor model, :func:`sensor_law`). The law's functions are the template's
     kind (``kernel/common.py``): printed with a leading underscore, compiled without a CPython
-    wrapper (it unboxes every array of the four records: about a third of the law's compile),
+    wrapper (which would unbox every array of the four records at each compile),
     the helpers inlined into their callers. For Python (:mod:`ballbot.crosscheck`, the tests)
     the block ends with ``<role>_reset`` and ``<role>_step``, which call the law's and keep
     their wrapper: numba compiles them only when Python first calls one. ``internal``: the law

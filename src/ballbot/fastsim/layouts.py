@@ -147,7 +147,8 @@ compile. Lane-minor block vectors (``L`` lanes): the state now, after the step a
 (L, N_PX), the largest torque ``umax``, the steps ``nsteps`` and rows ``nrows`` (int64), the
 last recorded time ``last_t``, the active disturbances ``act`` (L, D) and
 ``lane_dist`` (bool), whether it integrates wheel angles ``aug`` (bool); one rollout's
-scratch ``x1`` (n_x), ``q1`` (N_Q), ``t1`` (3), the crossing search's ``scratch`` (6, n_x) and
+scratch ``x1`` (n_x), ``q1`` (N_Q), ``t1`` (3), the crossing search's ``scratch`` (6, n_x;
+``finish_falls`` only) and
 the block's drive Jacobians ``jac`` (3 N_Q L); the hardware's ``mem`` (a :data:`LaneMemory`,
 or None: no run has hardware) and the raw path's ``raw`` (a :data:`RawWork`, or None). All
 zeros at the start: the loop allocates nothing, so it is compiled without reference counting."""
@@ -161,8 +162,9 @@ def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int,
     The arrays that the block's variant never touches are None, so that numba neither unboxes
     nor types them (each array argument is about 30 instructions of the entry's CPython
     wrapper): ``act`` and ``lane_dist`` without disturbances, ``jac`` and ``aug`` without
-    hardware, one rollout's ``x1``, ``q1``, ``t1`` and ``scratch`` unless disturbances,
-    hardware, the raw path or the fall ``crossing`` search use them.
+    hardware, one rollout's ``x1``, ``q1``, ``t1`` unless disturbances, hardware, the raw
+    path or the fall ``crossing`` search (:func:`finish_falls`) use them, and the search's
+    ``scratch`` without it.
     """
     import numpy as np
 
@@ -186,7 +188,7 @@ def block_work(lanes: int, n_x: int, n_u: int, n_px: int, n_q: int, n_dist: int,
         nsteps=i(L), nrows=i(L), last_t=f(L),
         act=b(L, n_dist) if n_dist else None, lane_dist=b(L) if n_dist else None,
         x1=f(n_x) if one else None, q1=f(n_q) if one else None, t1=f(3) if one else None,
-        scratch=f(6, n_x) if one else None, jac=f(3 * n_q * L) if hw else None,
+        scratch=f(6, n_x) if crossing else None, jac=f(3 * n_q * L) if hw else None,
         aug=b(L) if hw else None, mem=mem, raw=raw)
 
 
